@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# xdimlib's one entry point. Sets up .venv from requirements.lock on first use, then:
+#   ./run_all.sh --test                     the test suite (what CI runs)
+#   ./run_all.sh --quick|--default|--paper  the notebook pipeline at that budget [--jobs N] [--only NAME]
+#   ./run_all.sh --lab                      JupyterLab on notebooks/ with the project kernel
+set -euo pipefail
+cd "$(dirname "$0")"
+ROOT=$PWD
+VENV=$ROOT/.venv
+PY=$VENV/bin/python
+KERNEL=xdimlib
+
+die() { echo "run_all.sh: $*" >&2; exit 2; }
+
+setup() {
+  local stamp=$VENV/.xdimlib-lock
+  local want
+  want=$(cat requirements.lock pyproject.toml | sha256sum | cut -d' ' -f1)
+  if [[ -x $PY && -f $stamp && $(cat "$stamp") == "$want" ]]; then return; fi
+  echo "run_all.sh: setting up $VENV from requirements.lock (first use; a few minutes)"
+  [[ -x $PY ]] || python3 -m venv "$VENV"
+  "$PY" -m pip install -q --disable-pip-version-check -r requirements.lock
+  "$PY" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e . >/dev/null
+  "$PY" -m ipykernel install --sys-prefix --name "$KERNEL" --display-name "xdimlib (.venv)" >/dev/null
+  echo "$want" > "$stamp"
+}
+
+run_tests() {
+  setup
+  local rc=0
+  "$PY" -m pytest -q "$@" || rc=$?
+  if [[ $rc == 5 ]]; then echo "run_all.sh: pytest collected no tests: failing" >&2; exit 1; fi
+  exit $rc
+}
+
+run_pipeline() {
+  local budget=$1; shift
+  local jobs="" only=""
+  while [[ $# -gt 0 ]]; do
+    case $1 in
+      --jobs) jobs=${2:?--jobs needs a number}; shift 2 ;;
+      --only) only=${2:?--only needs a notebook name}; shift 2 ;;
+      *) die "unknown option for --$budget: $1" ;;
+    esac
+  done
+  setup
+  local figures=$ROOT/figures
+  [[ $budget == quick ]] && figures=$ROOT/figures/quick
+  local executed=$figures/notebooks
+  mkdir -p "$executed"
+  local start=$SECONDS
+  local ran=0
+  shopt -s nullglob
+  for nb in notebooks/[0-9][0-9]_*.ipynb; do
+    local name
+    name=$(basename "$nb" .ipynb)
+    [[ -n $only && $name != "$only" ]] && continue
+    echo "run_all.sh: [$budget] $name"
+    local args=(-p budget "$budget" -p figures_dir "$figures")
+    [[ -n $jobs ]] && args+=(-p jobs "$jobs")
+    if ! "$PY" -m papermill --no-progress-bar -k "$KERNEL" "${args[@]}" "$nb" "$executed/$name.ipynb" \
+        > "$executed/$name.log" 2>&1; then
+      echo "run_all.sh: notebook $name failed; the failing cell and its error:" >&2
+      grep -A 30 -E "PapermillExecutionError|Exception encountered at" "$executed/$name.log" | head -n 40 >&2 \
+        || tail -n 40 "$executed/$name.log" >&2
+      echo "run_all.sh: full log: $executed/$name.log; executed notebook: $executed/$name.ipynb" >&2
+      exit 1
+    fi
+    ran=$((ran + 1))
+  done
+  [[ -n $only && $ran == 0 ]] && die "no notebook named $only in notebooks/"
+  if [[ $ran == 0 ]]; then
+    echo "run_all.sh: no notebooks in notebooks/ yet; ran the environment benchmark instead:"
+    "$VENV/bin/xdim" bench envs --repeats 3
+  fi
+  echo "run_all.sh: ran $ran notebook(s) at budget '$budget' in $((SECONDS - start)) s"
+  echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in $ROOT/results"
+}
+
+case ${1:-} in
+  --test) shift; run_tests "$@" ;;
+  --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "$@" ;;
+  --lab) setup; exec "$VENV/bin/jupyter" lab --notebook-dir=notebooks ;;
+  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--only NAME] | --lab" ;;
+esac

@@ -1,0 +1,26 @@
+"""xdimlib: adversarial imitation between agents with different numbers of state dimensions.
+
+Importing the package registers the N-joint reacher with gymnasium as ``xdimlib/Reacher-v0``.
+"""
+
+import os
+from importlib.metadata import PackageNotFoundError, version
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must be set before mujoco is imported
+
+import gymnasium as gym
+
+try:
+    __version__ = version("xdimlib")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+local"
+
+if "xdimlib/Reacher-v0" not in gym.registry:
+    gym.register(
+        id="xdimlib/Reacher-v0",
+        entry_point="xdimlib.envs:ReacherEnv",
+        vector_entry_point="xdimlib.envs:BatchedReacherEnv",
+        max_episode_steps=None,
+        disable_env_checker=True,
+    )

@@ -1,0 +1,93 @@
+"""Benchmarks (``xdim bench ...``): throughput measured side by side in one run, as ratios.
+
+Timings are medians of several repeats; the machine is shared and noisy, so read the ratios.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv
+
+
+def median_rate(fn: Callable[[], int], repeats: int = 5) -> float:
+    """Median of ``repeats`` timings of ``fn`` (which returns the env-steps it took), in steps/s."""
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = fn()
+        rates.append(n / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def raw_mujoco_rate(num_joints: int, steps: int) -> Callable[[], int]:
+    """A tight ``mj_step`` loop on one MjData: the physical limit of one core (no obs, no reward)."""
+    model = ReacherEnv(num_joints).model
+    data = mujoco.MjData(model)
+
+    def run() -> int:
+        for _ in range(steps):
+            mujoco.mj_step(model, data, nstep=FRAME_SKIP)
+        return steps
+    return run
+
+
+def single_env_rate(env: gym.Env, steps: int, seed: int = 0) -> Callable[[], int]:
+    """Step a single gymnasium env with zero actions, resetting at the end of each episode."""
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    env.reset(seed=seed)
+
+    def run() -> int:
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                env.reset()
+        return steps
+    return run
+
+
+def vector_env_rate(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> Callable[[], int]:
+    """Step a vector env (autoreset on) with zero actions; returns env-steps (steps × num_envs)."""
+    actions = np.zeros(envs.action_space.shape, dtype=np.float32)
+    envs.reset(seed=seed)
+
+    def run() -> int:
+        for _ in range(steps):
+            envs.step(actions)
+        return steps * envs.num_envs
+    return run
+
+
+def bench_envs(num_envs: int = 64, num_joints: int = 2, steps: int = 20 * EPISODE_STEPS,
+               repeats: int = 5) -> dict[str, float]:
+    """env-steps/s of raw MuJoCo, gymnasium Reacher-v5 (single and SyncVectorEnv), ours (single, batched)."""
+    rates = {
+        "raw mj_step (1 core)": median_rate(raw_mujoco_rate(num_joints, steps * 10), repeats),
+        "gymnasium Reacher-v5": median_rate(single_env_rate(gym.make("Reacher-v5"), steps * 10), repeats),
+        f"gymnasium Reacher-v5 SyncVectorEnv({num_envs})": median_rate(
+            vector_env_rate(gym.make_vec("Reacher-v5", num_envs=num_envs, vectorization_mode="sync"), steps), repeats),
+        "xdimlib Reacher-v0": median_rate(single_env_rate(ReacherEnv(num_joints), steps * 10), repeats),
+        f"xdimlib BatchedReacherEnv({num_envs})": median_rate(
+            vector_env_rate(BatchedReacherEnv(num_envs, num_joints), steps), repeats),
+        f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)": median_rate(
+            vector_env_rate(BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps), repeats),
+    }
+    return rates
+
+
+def print_envs(rates: dict[str, float], num_envs: int) -> None:
+    width = max(map(len, rates))
+    for name, rate in rates.items():
+        print(f"{name:<{width}}  {rate:>10,.0f} env-steps/s")
+    ours = rates[f"xdimlib BatchedReacherEnv({num_envs})"]
+    print(f"ratio batched / gymnasium SyncVectorEnv: {ours / rates[f'gymnasium Reacher-v5 SyncVectorEnv({num_envs})']:.2f}x"
+          "  (target ≥ 2x)")
+    print(f"ratio batched / raw mj_step:             {ours / rates['raw mj_step (1 core)']:.2f}  (target ≥ 0.60)")
+    two = rates[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"]
+    print(f"ratio batched 2 threads / 1 thread:      {two / ours:.2f}x")
