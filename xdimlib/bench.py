@@ -91,3 +91,46 @@ def print_envs(rates: dict[str, float], num_envs: int) -> None:
     print(f"ratio batched / raw mj_step:             {ours / rates['raw mj_step (1 core)']:.2f}  (target ≥ 0.60)")
     two = rates[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"]
     print(f"ratio batched 2 threads / 1 thread:      {two / ours:.2f}x")
+
+
+def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> dict[str, float]:
+    """End-to-end PPO training env-steps/s (collection + updates) beside the raw simulator, in one run."""
+    import torch
+
+    from .ppo import PPO, PPOConfig
+
+    config = PPOConfig()
+    times = {"collect": [], "update": [], "total": []}
+    for r in range(repeats):
+        ppo = PPO(BatchedReacherEnv(config.num_envs, num_joints), config, seed=r, total_steps=steps)
+        t_collect = t_update = 0.0
+        while ppo.steps < steps:
+            t0 = time.perf_counter()
+            rollout = ppo.collect()
+            t1 = time.perf_counter()
+            ppo.update(rollout, rollout.env_rewards)
+            t_collect, t_update = t_collect + t1 - t0, t_update + time.perf_counter() - t1
+        times["collect"].append(t_collect)
+        times["update"].append(t_update)
+        times["total"].append(t_collect + t_update)
+    total = statistics.median(times["total"])
+    return {
+        "raw mj_step (1 core)": median_rate(raw_mujoco_rate(num_joints, steps // 4), repeats),
+        f"xdimlib BatchedReacherEnv({config.num_envs})": median_rate(
+            vector_env_rate(BatchedReacherEnv(config.num_envs, num_joints), steps // config.num_envs // 4), repeats),
+        "PPO training (collect + update)": steps / total,
+        "share collect": statistics.median(times["collect"]) / total,
+        "share update": statistics.median(times["update"]) / total,
+        "torch threads": torch.get_num_threads(),
+    }
+
+
+def print_ppo(rates: dict[str, float]) -> None:
+    for name in ("raw mj_step (1 core)", "xdimlib BatchedReacherEnv(64)", "PPO training (collect + update)"):
+        print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
+    print(f"time in collection {rates['share collect']:.0%}, in updates {rates['share update']:.0%}, "
+          f"torch threads {rates['torch threads']}")
+    ppo = rates["PPO training (collect + update)"]
+    print(f"ratio PPO training / raw mj_step: {ppo / rates['raw mj_step (1 core)']:.2f}")
+    print(f"ratio PPO training / Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, measured in issue #3): "
+          f"{ppo / 2700:.1f}x  (target ≥ 25k env-steps/s)")

@@ -17,6 +17,7 @@ the step (gymnasium reads MuJoCo's body positions, which lag one physics substep
 from __future__ import annotations
 
 import dataclasses
+import json
 from typing import Any
 
 import gymnasium as gym
@@ -318,6 +319,18 @@ class BatchedReacherEnv(VectorEnv):
         self._state[i, self._qpos] = qpos
         self._state[i, self._qvel] = qvel
         self._t[i] = 0
+
+    def get_state(self) -> dict[str, Any]:
+        """The arms' physics state, step counters and RNG states (for checkpoints)."""
+        return {"state": self._state.copy(), "t": self._t.copy(),
+                "rngs": json.dumps([r.bit_generator.state for r in self._rngs])}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        if state["state"].shape != self._state.shape:
+            raise ValueError(f"env state has shape {state['state'].shape}, expected {self._state.shape}")
+        self._state[:], self._t[:] = state["state"], state["t"]
+        for rng, s in zip(self._rngs, json.loads(state["rngs"])):
+            rng.bit_generator.state = s
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:

@@ -1,0 +1,215 @@
+"""PPO experts trained with the true reward, and their demonstrations D_SE (paper section V).
+
+An expert run directory holds ``config.json``, ``metrics.csv``, ``checkpoint.pt`` (to resume),
+``best.pt`` (the policy that scored best on the selection targets) and ``final.json`` (the best
+policy on the 100 held-out evaluation episodes). PPO on this task often gets worse late in
+training, so the best checkpoint, not the last, is the expert.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from . import __version__
+from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from .evaluate import SELECT_SEED, evaluate
+from .ppo import PPO, Agent, PPOConfig
+from .storage import (CorruptFileError, MetricsCSV, load_checkpoint, load_npz, read_json, save_checkpoint,
+                      save_npz, write_json)
+
+DEMO_SEED = 3_000_000
+"""First env seed of the demonstration episodes (disjoint from evaluation and selection seeds)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertConfig:
+    """One PPO expert on an N-joint body."""
+
+    joints: int
+    """Number of joints N of the body."""
+    seed: int = 0
+    """Seed of the networks, the policy noise and the training envs."""
+    total_steps: int = 1_500_000
+    """Env steps of training."""
+    ppo: PPOConfig = PPOConfig()
+    """The PPO hyperparameters."""
+    select_every: int = 100_000
+    """Evaluate on the selection targets every this many steps and keep the best policy."""
+    select_episodes: int = 50
+    """Episodes of each selection evaluation (deterministic policy)."""
+    checkpoint_every: int = 250_000
+    """Save a resumable checkpoint every this many steps (a resumed run loses at most this much)."""
+
+    def validate(self) -> None:
+        check_num_joints(self.joints, "joints")
+        if not isinstance(self.total_steps, int) or self.total_steps <= 0:
+            raise ValueError(f"ExpertConfig.total_steps must be a positive integer, got {self.total_steps!r}")
+        self.ppo.validate()
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ExpertConfig":
+        return cls(**{**d, "ppo": PPOConfig(**d["ppo"])})
+
+
+def policy_fn(agent: Agent):
+    """The deterministic (mean-action) policy of an agent, as evaluate() expects."""
+    return lambda obs: agent.act(obs, deterministic=True)
+
+
+def train_expert(config: ExpertConfig, out: str | Path, resume: bool = True, progress: bool = True) -> dict:
+    """Train (or resume) an expert into ``out`` and return its ``final.json`` content."""
+    config.validate()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / "final.json").exists():
+        return read_json(out / "final.json")
+    write_json(out / "config.json", {"kind": "expert", "config": config.to_dict(), "xdimlib": __version__,
+                                     "torch": torch.__version__})
+    envs = BatchedReacherEnv(config.ppo.num_envs, config.joints)
+    ppo = PPO(envs, config.ppo, config.seed, config.total_steps)
+    best = {"return": -np.inf, "step": 0}
+    ckpt, elapsed0 = out / "checkpoint.pt", 0.0
+    if resume and ckpt.exists():
+        state = load_checkpoint(ckpt)
+        ppo.load_state_dict(state["ppo"])
+        best = {"return": float(state["best_return"]), "step": int(state["best_step"])}
+        elapsed0 = float(state["elapsed"])
+    metrics = MetricsCSV(out / "metrics.csv", resume_step=ppo.steps if ppo.steps else None)
+    start, start_steps = time.time(), ppo.steps
+    bar = tqdm(total=config.total_steps, initial=ppo.steps, unit="step", unit_scale=True, disable=not progress,
+               desc=f"expert {config.joints} joints seed {config.seed}", mininterval=2.0)
+    next_select = (ppo.steps // config.select_every + 1) * config.select_every
+    next_ckpt = (ppo.steps // config.checkpoint_every + 1) * config.checkpoint_every
+    while ppo.steps < config.total_steps:
+        rollout = ppo.collect()
+        stats = ppo.update(rollout, rollout.env_rewards)
+        bar.update(rollout.num_transitions)
+        train_return = float(rollout.episode_returns().mean())
+        sps = (ppo.steps - start_steps) / (time.time() - start)
+        row = {"step": ppo.steps, "train_return": train_return, "select_return": float("nan"), "steps_per_s": sps,
+               **stats}
+        if ppo.steps >= next_select or ppo.steps >= config.total_steps:
+            next_select += config.select_every
+            score = evaluate(policy_fn(ppo.agent), config.joints, config.select_episodes, SELECT_SEED)
+            row["select_return"] = score.ret
+            if score.ret > best["return"]:
+                best = {"return": score.ret, "step": ppo.steps}
+                save_checkpoint(out / "best.pt", {"agent": ppo.agent.state_dict(), "joints": config.joints,
+                                                  "hidden": config.ppo.hidden, "step": ppo.steps})
+        metrics.append(row)
+        bar.set_postfix(ret=f"{train_return:.2f}", best=f"{best['return']:.2f}", sps=f"{sps:,.0f}", refresh=False)
+        if ppo.steps >= next_ckpt:
+            next_ckpt += config.checkpoint_every
+            save_checkpoint(ckpt, {"ppo": ppo.state_dict(), "best_return": best["return"], "best_step": best["step"],
+                                   "elapsed": elapsed0 + time.time() - start})
+    bar.close()
+    agent = load_expert(out)
+    score = evaluate(policy_fn(agent), config.joints)
+    final = {"joints": config.joints, "seed": config.seed, "steps": ppo.steps, "best_step": best["step"],
+             "select_return": best["return"], "wall_time_s": elapsed0 + time.time() - start,
+             "checkpoint_sha256": file_sha256(out / "best.pt"), **{f"eval_{k}": v for k, v in score.to_dict().items()}}
+    write_json(out / "final.json", final)
+    return final
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_expert(out: str | Path) -> Agent:
+    """The best policy of an expert run directory."""
+    path = Path(out) / "best.pt"
+    state = load_checkpoint(path)
+    try:
+        joints = int(state["joints"])
+        agent = Agent(StateLayout(joints).dim, joints, int(state["hidden"]))
+        agent.load_state_dict(state["agent"])
+    except (KeyError, RuntimeError, ValueError) as err:
+        raise CorruptFileError(f"expert checkpoint {path} does not hold a policy: {err}") from None
+    return agent
+
+
+def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = 100, seed: int = DEMO_SEED) -> dict:
+    """Roll the expert's deterministic policy out ``episodes`` times: the paper's D_SE (100 trajectories).
+
+    Writes ``demos.npz`` (obs, next_obs, actions, rewards, episode_end; each (E, T, ...)) and the
+    sidecar ``demos.json`` (joints, seed, expert checkpoint hash, mean return, version, layout).
+    """
+    expert_dir, out = Path(expert_dir), Path(out)
+    agent = load_expert(expert_dir)
+    joints = agent.log_std.shape[0]
+    layout = StateLayout(joints)
+    envs = BatchedReacherEnv(episodes, joints)
+    o, _ = envs.reset(seed=seed)
+    T = EPISODE_STEPS
+    obs = np.zeros((T, episodes, layout.dim), np.float32)
+    next_obs, actions = np.zeros_like(obs), np.zeros((T, episodes, joints), np.float32)
+    rewards, ends = np.zeros((T, episodes)), np.zeros((T, episodes), bool)
+    for t in range(T):
+        obs[t] = o
+        actions[t] = np.clip(agent.act(o, deterministic=True), -1.0, 1.0)
+        o, rewards[t], _, ends[t], info = envs.step(actions[t])
+        next_obs[t] = np.where(ends[t][:, None], info["final_obs"], o) if ends[t].any() else o
+    swap = lambda a: np.ascontiguousarray(np.swapaxes(a, 0, 1))  # noqa: E731  (T, E) → (E, T)
+    out.mkdir(parents=True, exist_ok=True)
+    save_npz(out / "demos.npz", obs=swap(obs), next_obs=swap(next_obs), actions=swap(actions),
+             rewards=swap(rewards), episode_end=swap(ends))
+    meta = {"joints": joints, "episodes": episodes, "seed": seed, "mean_return": float(rewards.sum(0).mean()),
+            "expert_checkpoint_sha256": file_sha256(expert_dir / "best.pt"), "xdimlib": __version__,
+            "layout": layout.to_dict()}
+    write_json(out / "demos.json", meta)
+    return meta
+
+
+@dataclasses.dataclass(frozen=True)
+class Demos:
+    """Loaded demonstrations: arrays of shape (E, T, ...) and their sidecar."""
+
+    obs: np.ndarray
+    next_obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    episode_end: np.ndarray
+    meta: dict
+
+    @property
+    def layout(self) -> StateLayout:
+        return StateLayout(int(self.meta["joints"]))
+
+
+def load_demos(directory: str | Path) -> Demos:
+    """Load and validate ``demos.npz`` + ``demos.json``; any problem names the file."""
+    directory = Path(directory)
+    npz, sidecar = directory / "demos.npz", directory / "demos.json"
+    meta = read_json(sidecar)
+    try:
+        layout = StateLayout(int(meta["joints"]))
+        if meta["layout"] != layout.to_dict():
+            raise ValueError(f"layout {meta['layout']} does not match a {layout.num_joints}-joint reacher")
+    except (KeyError, TypeError, ValueError) as err:
+        raise CorruptFileError(f"demo sidecar {sidecar} is invalid: {err}") from None
+    arrays = load_npz(npz)
+    need = {"obs": 3, "next_obs": 3, "actions": 3, "rewards": 2, "episode_end": 2}
+    missing = sorted(set(need) - set(arrays))
+    if missing:
+        raise CorruptFileError(f"demo file {npz} lacks arrays {missing}")
+    E, T = arrays["rewards"].shape[:2] if arrays["rewards"].ndim == 2 else (None, None)
+    expected = {"obs": (E, T, layout.dim), "next_obs": (E, T, layout.dim), "actions": (E, T, layout.num_joints),
+                "rewards": (E, T), "episode_end": (E, T)}
+    for key, shape in expected.items():
+        if arrays[key].shape != shape:
+            raise CorruptFileError(f"demo file {npz}: {key} has shape {arrays[key].shape}, expected {shape} "
+                                   f"for the {layout.num_joints}-joint layout in {sidecar.name}")
+        if arrays[key].dtype.kind == "f" and not np.all(np.isfinite(arrays[key])):
+            raise CorruptFileError(f"demo file {npz}: {key} holds non-finite values")
+    return Demos(**{k: arrays[k] for k in expected}, meta=meta)
