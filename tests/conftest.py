@@ -1,3 +1,8 @@
+import os
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # before anything imports mujoco, as xdimlib/__init__ does
+
 import numpy as np
 import pytest
 import torch

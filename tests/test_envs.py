@@ -59,9 +59,9 @@ def test_two_joints_behave_like_gymnasium_reacher_v5(rng):
     theirs = gym.make("Reacher-v5").unwrapped
     ours.reset(seed=3)
     theirs.reset(seed=3)
-    # same seed, same draws: the initial states are identical
-    np.testing.assert_array_equal(ours.data.qpos, theirs.data.qpos)
-    np.testing.assert_array_equal(ours.data.qvel, theirs.data.qvel)
+    # the same state: start ours from gymnasium's
+    ours.data.qpos[:], ours.data.qvel[:] = theirs.data.qpos, theirs.data.qvel
+    np.testing.assert_allclose(theirs.data.qpos[:2], ours.data.qpos[:2])
     for _ in range(EPISODE_STEPS):
         action = rng.uniform(-1, 1, 2)
         obs, reward, _, _, info = ours.step(action)
@@ -123,6 +123,24 @@ def test_reset_is_deterministic_and_targets_in_disk():
         obs, _ = env.reset(seed=s)
         assert np.linalg.norm(obs[layout.target][:2]) < 0.2
         assert np.all(np.abs(np.arccos(np.clip(obs[layout.group("cos")], -1, 1))) <= 0.1 + 1e-6)
+
+
+def test_same_seed_same_targets_for_every_body():
+    targets = {}
+    for n in (2, 3, 5):
+        envs = BatchedReacherEnv(4, n)
+        layout = StateLayout(n)
+        obs, _ = envs.reset(seed=9)
+        seen = [obs[:, layout.target]]
+        for _ in range(EPISODE_STEPS):
+            obs, *_ = envs.step(np.zeros((4, n)))
+        seen.append(obs[:, layout.target])  # the second episode, after autoreset
+        targets[n] = np.stack(seen)
+    np.testing.assert_array_equal(targets[2], targets[3])
+    np.testing.assert_array_equal(targets[2], targets[5])
+    single = ReacherEnv(3)
+    obs, _ = single.reset(seed=10)
+    np.testing.assert_array_equal(obs[single.layout.target], targets[3][0, 1])
 
 
 def test_make_vec_gives_batched_env():

@@ -40,6 +40,45 @@ def _demos(args: argparse.Namespace) -> None:
     print(f"demos: {directory} ({demos.obs.shape[0]} episodes, mean return {demos.meta['mean_return']:.2f})")
 
 
+def _parse_slot(text: str):
+    if text == "random":
+        return "random"
+    try:
+        slots = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--insert-slot must be a joint number, a comma list or 'random': {text!r}")
+    return slots[0] if len(slots) == 1 else slots
+
+
+def _parse_value(text: str):
+    if text in ("random", "fixed-random"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--insert-value must be a number, 'fixed-random' or 'random': {text!r}")
+
+
+def _imitate(args: argparse.Namespace) -> None:
+    from .ail import AILConfig
+    from .experiments import get_budget, imitation_dir, run_imitation
+    steps = args.steps
+    if steps is None:
+        b = get_budget(args.budget)
+        steps = b.airl_steps if args.method.startswith("airl") else b.gail_steps
+    config = AILConfig(method=args.method, expert_joints=args.expert_joints, agent_joints=args.agent_joints,
+                       insert_slot=args.insert_slot, insert_value=args.insert_value, attention=args.attention,
+                       action_prior=args.action_prior, steps=steps, seed=args.seed)
+    config.validate()
+    results = args.out
+    final = run_imitation(config, args.budget, results, resume=args.resume)
+    print(f"run: {imitation_dir(config, args.budget, results)}")
+    print(f"  TA return {final['ta_ret']:.2f} (expert {final['ref_expert']:.2f}, zero-action {final['ref_zero']:.2f}, "
+          f"random {final['ref_random']:.2f}); imitation ratio {final['ratio_random']:.1%} (random baseline), "
+          f"{final['ratio_zero']:.1%} (zero-action baseline); final distance {final['ta_final_distance']:.3f}, "
+          f"success {final['ta_success_rate']:.0%}; {final['wall_time_s']:.0f} s")
+
+
 def _add_expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", type=int, required=True, help="number of joints of the body (2..6)")
     p.add_argument("--seed", type=int, default=0)
@@ -73,6 +112,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_expert_args(demos)
     demos.add_argument("--episodes", type=int, default=100)
     demos.set_defaults(func=_demos)
+
+    im = sub.add_parser("imitate", help="one cross-dimension imitation run (cached under the results folder)")
+    im.add_argument("--method", default="airl+shaping",
+                    help="gail|airl + shaping[+dann|+mmd] | cca | ae | common, e.g. airl+shaping+dann")
+    im.add_argument("--expert-joints", type=int, default=3)
+    im.add_argument("--agent-joints", type=int, default=2)
+    im.add_argument("--insert-slot", type=_parse_slot, default=1, help="1|2|3|...|random, or a comma list")
+    im.add_argument("--insert-value", type=_parse_value, default=0.0, help="a number, fixed-random or random")
+    im.add_argument("--attention", action="store_true", help="learn the attention vector (eq. 16-17)")
+    im.add_argument("--action-prior", type=float, default=0.0, help="c of the -c*sum(a^2) added to learned rewards")
+    im.add_argument("--steps", type=int, default=None, help="env steps per agent (default: the budget's)")
+    im.add_argument("--budget", default="default", help="budget preset of the experts (and of --steps if not given)")
+    im.add_argument("--seed", type=int, default=0)
+    im.add_argument("--out", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
+    im.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
+                    help="resume an interrupted run from its checkpoint (default: on)")
+    im.set_defaults(func=_imitate)
     return parser
 
 

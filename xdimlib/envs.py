@@ -159,16 +159,28 @@ def build_spec(num_joints: int) -> mujoco.MjSpec:
     return spec
 
 
-def sample_initial_state(rng: np.random.Generator, num_joints: int) -> tuple[np.ndarray, np.ndarray]:
-    """(qpos, qvel) of a fresh episode, drawn in gymnasium Reacher-v5's order.
+TARGET_STREAM = 0x7A59E7
+"""Targets come from their own RNG stream, seeded ``[seed, TARGET_STREAM]``: env seed s gives the same
+target sequence to every body, which pairs SA and TA episodes in time (CCA, AE) and scores every
+body on the same evaluation targets."""
 
-    Joint angles U(-0.1, 0.1), velocities U(-0.005, 0.005), target uniform in the disk of radius
-    0.2 by rejection. The last two qpos/qvel entries are the target's slide joints.
+
+def target_rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng([seed, TARGET_STREAM])
+
+
+def sample_initial_state(rng: np.random.Generator, targets: np.random.Generator,
+                         num_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, qvel) of a fresh episode, drawn as gymnasium Reacher-v5 draws them.
+
+    Joint angles U(-0.1, 0.1) and velocities U(-0.005, 0.005) from ``rng``; the target uniform in
+    the disk of radius 0.2, by rejection, from ``targets``. The last two qpos/qvel entries are the
+    target's slide joints.
     """
     nq = num_joints + 2
     qpos = rng.uniform(-0.1, 0.1, size=nq)
     while True:
-        goal = rng.uniform(-TARGET_RADIUS, TARGET_RADIUS, size=2)
+        goal = targets.uniform(-TARGET_RADIUS, TARGET_RADIUS, size=2)
         if np.linalg.norm(goal) < TARGET_RADIUS:
             break
     qpos[-2:] = goal
@@ -225,6 +237,7 @@ class ReacherEnv(gym.Env):
         self.observation_space, self.action_space = _spaces(self.num_joints)
         self._size = (width, height)
         self._renderer: mujoco.Renderer | None = None
+        self._targets: np.random.Generator | None = None
         self._t = 0
 
     def _obs(self) -> tuple[np.ndarray, float]:
@@ -233,8 +246,10 @@ class ReacherEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if seed is not None or self._targets is None:
+            self._targets = target_rng(int(self.np_random.integers(2**63)) if seed is None else seed)
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:], self.data.qvel[:] = sample_initial_state(self.np_random, self.num_joints)
+        self.data.qpos[:], self.data.qvel[:] = sample_initial_state(self.np_random, self._targets, self.num_joints)
         mujoco.mj_forward(self.model, self.data)
         self._t = 0
         obs, dist = self._obs()
@@ -272,7 +287,8 @@ class BatchedReacherEnv(VectorEnv):
     ``mujoco.rollout`` call per step (``num_threads`` physics threads; 1 by default so that
     parallel runs of a sweep do not compete); observations and rewards are computed in numpy. Env i is
     seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s.
-    Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``.
+    Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``. Env
+    seed s yields the same targets for every number of joints (``TARGET_STREAM``).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -309,12 +325,13 @@ class BatchedReacherEnv(VectorEnv):
         self._ctrl = np.zeros((self.num_envs, FRAME_SKIP, self.model.nu))
         self._t = np.zeros(self.num_envs, dtype=np.int64)
         self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
+        self._targets: list[np.random.Generator] = [target_rng(int(r.integers(2**63))) for r in self._rngs]
         mujoco.mj_resetData(self.model, self._data)
         mujoco.mj_getState(self.model, self._data, self._state[0], self._spec)
         self._state[:] = self._state[0]
 
     def _reset_env(self, i: int) -> None:
-        qpos, qvel = sample_initial_state(self._rngs[i], self.num_joints)
+        qpos, qvel = sample_initial_state(self._rngs[i], self._targets[i], self.num_joints)
         self._state[i, 0] = 0.0
         self._state[i, self._qpos] = qpos
         self._state[i, self._qvel] = qvel
@@ -323,13 +340,13 @@ class BatchedReacherEnv(VectorEnv):
     def get_state(self) -> dict[str, Any]:
         """The arms' physics state, step counters and RNG states (for checkpoints)."""
         return {"state": self._state.copy(), "t": self._t.copy(),
-                "rngs": json.dumps([r.bit_generator.state for r in self._rngs])}
+                "rngs": json.dumps([r.bit_generator.state for r in self._rngs + self._targets])}
 
     def set_state(self, state: dict[str, Any]) -> None:
         if state["state"].shape != self._state.shape:
             raise ValueError(f"env state has shape {state['state'].shape}, expected {self._state.shape}")
         self._state[:], self._t[:] = state["state"], state["t"]
-        for rng, s in zip(self._rngs, json.loads(state["rngs"])):
+        for rng, s in zip(self._rngs + self._targets, json.loads(state["rngs"]), strict=True):
             rng.bit_generator.state = s
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
@@ -338,6 +355,7 @@ class BatchedReacherEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed list has {len(seeds)} entries, expected num_envs={self.num_envs}")
             self._rngs = [np.random.default_rng(s) for s in seeds]
+            self._targets = [target_rng(s) for s in seeds]
         for i in range(self.num_envs):
             self._reset_env(i)
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)

@@ -12,14 +12,25 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import multiprocessing as mp
 import os
 import shutil
 import sys
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from .envs import check_num_joints
-from .experts import ExpertConfig, load_demos, make_demos, train_expert
-from .storage import CorruptFileError, read_json
+import pandas as pd
+import torch
+from tqdm.auto import tqdm
+
+from . import __version__
+from .ail import AILConfig, AILTrainer
+from .envs import StateLayout, check_num_joints
+from .evaluate import SELECT_SEED, baselines, evaluate, imitation_ratio
+from .experts import ExpertConfig, load_demos, make_demos, policy_fn, train_expert
+from .storage import (CorruptFileError, MetricsCSV, load_checkpoint, read_json, read_metrics, save_checkpoint,
+                      write_json)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,9 +49,9 @@ class Budget:
 
 
 BUDGETS = {
-    "quick": Budget("quick", {n: 100_000 for n in range(2, 7)}, 20_000, 20_000, 1),
+    "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1),
     "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
-                      1_500_000, 1_500_000, 3),
+                      1_000_000, 1_000_000, 3),
     "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
                     70_000_000, 120_000_000, 3),
 }
@@ -118,3 +129,189 @@ def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes:
             print(f"xdimlib: {err}; regenerating {demos}", file=sys.stderr)
         make_demos(directory, demos, episodes)
     return demos
+
+
+# --- imitation runs ----------------------------------------------------------------------------------
+
+CURVE_POINTS = 20
+"""Evaluations of the target agent over a run (the learning curves), each on CURVE_EPISODES episodes."""
+CURVE_EPISODES = 20
+CHECKPOINTS = 5
+"""Resumable checkpoints over a run (a resumed run loses at most 1/CHECKPOINTS of it)."""
+
+
+def imitation_spec(config: AILConfig, budget: str) -> dict:
+    """The full identity of an imitation run: its config and those of the two experts it uses."""
+    return {"ail": config.to_dict(), "source_expert": expert_config(config.expert_joints, 0, budget).to_dict(),
+            "target_expert": expert_config(config.agent_joints, 0, budget).to_dict()}
+
+
+def imitation_dir(config: AILConfig, budget: str, results: str | Path | None = None) -> Path:
+    results = default_results_dir() if results is None else results
+    name = f"{config.method}-j{config.expert_joints}to{config.agent_joints}-s{config.seed}"
+    return run_dir(results, "imitation", name, imitation_spec(config, budget))
+
+
+def reference_scores(joints: int, budget: str, results: str | Path | None = None) -> dict[str, float]:
+    """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
+    _, final = get_expert(expert_config(joints, 0, budget), results, progress=False)
+    base = baselines(joints)
+    return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
+            "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
+            "zero_final_distance": base["zero"].final_distance}
+
+
+def safe_ratio(r_method: float, r_expert: float, r_baseline: float) -> float:
+    """Eq. (15), or NaN (with a warning) where the expert does not beat the baseline (e.g. quick-budget experts)."""
+    try:
+        return imitation_ratio(r_method, r_expert, r_baseline)
+    except ValueError as err:
+        print(f"xdimlib: {err}: ratio undefined (NaN)", file=sys.stderr)
+        return float("nan")
+
+
+def run_imitation(config: AILConfig, budget: str = "default", results: str | Path | None = None,
+                  resume: bool = True, progress: bool = True) -> dict:
+    """Train (or resume, or reuse) one imitation run; returns its final.json content."""
+    config.validate()
+    get_budget(budget)
+    directory = imitation_dir(config, budget, results)
+    done = finished(directory)
+    if done is not None:
+        return done
+    demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress))
+    refs = reference_scores(config.agent_joints, budget, results)
+    directory.mkdir(parents=True, exist_ok=True)
+    write_json(directory / "config.json", {"kind": "imitation", "budget": budget, **imitation_spec(config, budget),
+                                           "xdimlib": __version__, "torch": torch.__version__})
+    trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions)
+    ckpt, elapsed0 = directory / "checkpoint.pt", 0.0
+    if resume and ckpt.exists():
+        try:
+            state = load_checkpoint(ckpt)
+            trainer.load_state_dict(state["trainer"])
+            elapsed0 = float(state["elapsed"])
+        except (CorruptFileError, KeyError, RuntimeError) as err:
+            print(f"xdimlib: {err}; restarting {directory}", file=sys.stderr)
+            trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions)
+    metrics = MetricsCSV(directory / "metrics.csv", resume_step=trainer.steps if trainer.steps else None)
+    eval_every = max(config.steps // CURVE_POINTS, 1)
+    ckpt_every = max(config.steps // CHECKPOINTS, 1)
+    next_eval = (trainer.steps // eval_every + 1) * eval_every
+    next_ckpt = (trainer.steps // ckpt_every + 1) * ckpt_every
+    names = StateLayout(config.expert_joints).names if config.extractor == "shaping" else StateLayout(
+        config.expert_joints).names[-len(StateLayout.COMMON):]
+    bar = tqdm(total=config.steps, initial=trainer.steps, unit="step", unit_scale=True, disable=not progress,
+               desc=f"{config.method} {config.expert_joints}→{config.agent_joints} s{config.seed}", mininterval=2.0)
+    start, start_steps = time.time(), trainer.steps
+    while trainer.steps < config.steps:
+        stats = trainer.iterate()
+        stats["steps_per_s"] = 2 * (trainer.steps - start_steps) / (time.time() - start)  # SA + TA env steps
+        stats["ta_eval_return"] = stats["ta_eval_final_distance"] = float("nan")
+        if trainer.steps >= next_eval or trainer.steps >= config.steps:
+            next_eval += eval_every
+            score = evaluate(policy_fn(trainer.ta.agent), config.agent_joints, CURVE_EPISODES, SELECT_SEED)
+            stats["ta_eval_return"], stats["ta_eval_final_distance"] = score.ret, score.final_distance
+        att = trainer.disc.attention_weights()
+        if att is not None:
+            stats.update({f"att[{n}]": float(a) for n, a in zip(names, att)})
+        metrics.append(stats)
+        bar.update(trainer.steps - bar.n)
+        bar.set_postfix(ta=f"{stats['ta_return']:.1f}", sa=f"{stats['sa_return']:.1f}",
+                        acc=f"{stats['acc_expert']:.2f}/{stats['acc_agent']:.2f}", refresh=False)
+        if trainer.steps >= next_ckpt and trainer.steps < config.steps:
+            next_ckpt += ckpt_every
+            save_checkpoint(ckpt, {"trainer": trainer.state_dict(), "elapsed": elapsed0 + time.time() - start})
+    bar.close()
+    ta = evaluate(policy_fn(trainer.ta.agent), config.agent_joints)
+    sa = evaluate(policy_fn(trainer.sa.agent), config.expert_joints)
+    save_checkpoint(directory / "final.pt", {"trainer": trainer.state_dict()})
+    final = {"method": config.method, "expert_joints": config.expert_joints, "agent_joints": config.agent_joints,
+             "insert_slot": config.to_dict()["insert_slot"], "insert_value": config.insert_value,
+             "attention": config.attention, "action_prior": config.action_prior, "seed": config.seed,
+             "budget": budget, "env_steps": trainer.steps, "wall_time_s": elapsed0 + time.time() - start,
+             **{f"ta_{k}": v for k, v in ta.to_dict().items()}, **{f"sa_{k}": v for k, v in sa.to_dict().items()},
+             "ratio_random": safe_ratio(ta.ret, refs["expert"], refs["random"]),
+             "ratio_zero": safe_ratio(ta.ret, refs["expert"], refs["zero"]),
+             **{f"ref_{k}": v for k, v in refs.items()}, "xdimlib": __version__}
+    if ckpt.exists():
+        ckpt.unlink()  # final.pt holds the finished state
+    write_json(directory / "final.json", final)
+    return final
+
+
+# --- sweeps --------------------------------------------------------------------------------------------
+
+
+def _init_worker() -> None:
+    torch.set_num_threads(1)
+
+
+def _expert_job(config: ExpertConfig, results: str) -> None:
+    get_demos(config, results, progress=False)
+
+
+def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
+    return run_imitation(config, budget, results, progress=False)
+
+
+def default_jobs() -> int:
+    return os.cpu_count() or 1
+
+
+def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None = None, jobs: int | None = None,
+              executor: Executor | None = None) -> list[dict]:
+    """Run imitation configs (cached) over an Executor, experts first; one progress bar for the sweep.
+
+    ``executor``: any ``concurrent.futures.Executor`` (Dask's or Ray's work too); by default a
+    local process pool of ``jobs`` workers (default: the machine's cores), one torch thread each.
+    """
+    for c in configs:
+        c.validate()  # every config is checked before anything trains
+    results = str(default_results_dir() if results is None else results)
+    jobs = default_jobs() if jobs is None else jobs
+    if jobs < 1:
+        raise ValueError(f"jobs must be ≥ 1, got {jobs!r}")
+    experts = sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
+    own = executor is None
+    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        with tqdm(total=len(experts) + len(configs), desc=f"sweep ({budget})", unit="run") as bar:
+            for f in as_completed([pool.submit(_expert_job, expert_config(j, 0, budget), results) for j in experts]):
+                f.result()
+                bar.update()
+            futures = {pool.submit(_imitation_job, c, budget, results): i for i, c in enumerate(configs)}
+            out: list[dict | None] = [None] * len(configs)
+            for f in as_completed(futures):
+                out[futures[f]] = f.result()
+                bar.update()
+    finally:
+        if own:
+            pool.shutdown()
+    return out  # type: ignore[return-value]
+
+
+def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
+    """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …"""
+    rows = []
+    for c in configs:
+        final = finished(imitation_dir(c, budget, results))
+        if final is None:
+            raise FileNotFoundError(f"run {imitation_dir(c, budget, results)} has not finished: run the sweep first")
+        rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"])})
+    return pd.DataFrame(rows)
+
+
+def load_curves(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
+    """The metrics CSVs of ``configs`` stacked, with method, seed and the run's reference returns."""
+    frames = []
+    for c in configs:
+        directory = imitation_dir(c, budget, results)
+        final = read_json(directory / "final.json")
+        df = pd.DataFrame(read_metrics(directory / "metrics.csv"))
+        df["method"], df["seed"], df["action_prior"] = c.method, c.seed, c.action_prior
+        df["expert_joints"], df["agent_joints"] = c.expert_joints, c.agent_joints
+        for k in ("ref_expert", "ref_random", "ref_zero"):
+            df[k] = final[k]
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)

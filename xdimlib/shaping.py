@@ -8,6 +8,7 @@ imitation). Works on numpy arrays and torch tensors of shape (..., 3M + 6).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Sequence
 from typing import Union
@@ -135,6 +136,13 @@ class StateShaper:
         self._table = np.stack([np.sort(self._rng.choice(self.source_joints, size=k, replace=False)) + 1
                                 for _ in range(RANDOM_SLOT_TABLE)]) if self._slots == "random" else None
         self._value = float(self._rng.uniform()) if value == "fixed-random" else value
+
+    def rng_state(self) -> str:
+        """The draw state of the 'random' value (for checkpoints), as JSON."""
+        return json.dumps(self._rng.bit_generator.state)
+
+    def set_rng_state(self, state: str) -> None:
+        self._rng.bit_generator.state = json.loads(state)
 
     @property
     def identity(self) -> bool:
