@@ -134,3 +134,42 @@ def print_ppo(rates: dict[str, float]) -> None:
     print(f"ratio PPO training / raw mj_step: {ppo / rates['raw mj_step (1 core)']:.2f}")
     print(f"ratio PPO training / Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, measured in issue #3): "
           f"{ppo / 2700:.1f}x  (target ≥ 25k env-steps/s)")
+
+
+def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int = 3) -> dict[str, float]:
+    """Env-steps/s of an imitation run (SA + TA + discriminator) beside plain PPO, measured in one run.
+
+    Synthetic demonstrations (random states) stand in for an expert: throughput does not depend
+    on what the demos contain.
+    """
+    from .ail import AILConfig, AILTrainer
+    from .envs import StateLayout
+    from .ppo import PPO, PPOConfig
+
+    config = AILConfig(method=method, steps=steps)
+    rng = np.random.default_rng(0)
+    L = config.expert_joints
+    obs = rng.normal(size=(100, EPISODE_STEPS, StateLayout(L).dim)).astype(np.float32)
+    actions = rng.uniform(-1, 1, size=(100, EPISODE_STEPS, L)).astype(np.float32)
+
+    def ail() -> int:
+        trainer = AILTrainer(config, obs, obs, actions)
+        while trainer.steps < steps:
+            trainer.iterate()
+        return trainer.sa.steps + trainer.ta.steps
+
+    def ppo() -> int:
+        learner = PPO(BatchedReacherEnv(PPOConfig().num_envs, config.agent_joints), PPOConfig(), 0, steps)
+        while learner.steps < steps:
+            rollout = learner.collect()
+            learner.update(rollout, rollout.env_rewards)
+        return learner.steps
+
+    return {"ppo": median_rate(ppo, repeats), "ail": median_rate(ail, repeats)}
+
+
+def print_ail(rates: dict[str, float], method: str) -> None:
+    print(f"{'PPO, one agent':<40}  {rates['ppo']:>10,.0f} env-steps/s")
+    print(f"{method + ' (SA + TA + discriminator)':<40}  {rates['ail']:>10,.0f} env-steps/s (both agents' steps)")
+    ratio = rates["ail"] / rates["ppo"]
+    print(f"ratio imitation / PPO: {ratio:.2f}  (adversarial overhead {1 - ratio:.0%}; target ≤ 30%)")

@@ -19,6 +19,12 @@ def _bench_ppo(args: argparse.Namespace) -> None:
     print_ppo(bench_ppo(args.joints, args.steps, args.repeats))
 
 
+def _bench_ail(args: argparse.Namespace) -> None:
+    from .bench import bench_ail, print_ail
+    print(f"xdim bench ail: {args.method}, {args.steps:,} env steps per agent, median of {args.repeats} repeats")
+    print_ail(bench_ail(args.method, args.steps, args.repeats), args.method)
+
+
 def _train_expert(args: argparse.Namespace) -> None:
     from .experiments import expert_config, get_expert
     config = expert_config(args.joints, args.seed, args.budget)
@@ -79,6 +85,14 @@ def _imitate(args: argparse.Namespace) -> None:
           f"success {final['ta_success_rate']:.0%}; {final['wall_time_s']:.0f} s")
 
 
+def _check_figures(args: argparse.Namespace) -> None:
+    from .check import check_figures
+    problems = check_figures(args.dir)
+    if problems:
+        raise ValueError("figures incomplete:\n  " + "\n  ".join(problems))
+    print(f"figures in {args.dir}: every table has all its rows; Fig. 4 and the learning curves are images")
+
+
 def _add_expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", type=int, required=True, help="number of joints of the body (2..6)")
     p.add_argument("--seed", type=int, default=0)
@@ -102,6 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     ppo.add_argument("--steps", type=int, default=320_000)
     ppo.add_argument("--repeats", type=int, default=3)
     ppo.set_defaults(func=_bench_ppo)
+    ail = bench_sub.add_parser("ail", help="imitation env-steps/s (SA + TA + discriminator) beside plain PPO")
+    ail.add_argument("--method", default="airl+shaping")
+    ail.add_argument("--steps", type=int, default=192_000)
+    ail.add_argument("--repeats", type=int, default=3)
+    ail.set_defaults(func=_bench_ail)
 
     expert = sub.add_parser("train-expert", help="train (or reuse from the cache) a PPO expert with the true reward")
     _add_expert_args(expert)
@@ -129,6 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                     help="resume an interrupted run from its checkpoint (default: on)")
     im.set_defaults(func=_imitate)
+
+    chk = sub.add_parser("check-figures", help="check that every table has all its rows and Fig. 4 is an image")
+    chk.add_argument("--dir", default="figures/quick")
+    chk.set_defaults(func=_check_figures)
     return parser
 
 

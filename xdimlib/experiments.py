@@ -315,3 +315,91 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
             df[k] = final[k]
         frames.append(df)
     return pd.concat(frames, ignore_index=True)
+
+
+# --- the paper's grids -----------------------------------------------------------------------------
+
+TABLE1_METHODS = ("gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",
+                  "gail+shaping+mmd", "airl+shaping+dann", "airl+shaping+mmd", "gail+common", "airl+common")
+"""Table I's nine methods in the paper's order (the AE row uses AIRL), then the beyond-the-paper ``common`` rows."""
+TABLE2_SLOTS = (1, 2, 3, "random")
+TABLE3_VALUES = (0.0, "fixed-random", "random")
+TABLE4_JOINTS = ((3, 2), (4, 2), (4, 3), (5, 2), (5, 4))
+
+
+def imitation_config(budget: str, method: str = "airl+shaping", seed: int = 0, **fields) -> AILConfig:
+    """An AILConfig with the budget's steps for its algorithm; ``fields`` override the rest."""
+    b = get_budget(budget)
+    steps = b.airl_steps if method.startswith("airl") else b.gail_steps
+    return AILConfig(method=method, seed=seed, steps=steps, **fields)
+
+
+def table1_configs(budget: str, seeds: int, action_priors: tuple[float, ...] = (0.0, 1.0)) -> list[AILConfig]:
+    return [imitation_config(budget, m, s, action_prior=c)
+            for c in action_priors for m in TABLE1_METHODS for s in range(seeds)]
+
+
+def table2_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, insert_slot=slot, action_prior=action_prior)
+            for slot in TABLE2_SLOTS for s in range(seeds)]
+
+
+def table3_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, insert_value=v, action_prior=action_prior)
+            for v in TABLE3_VALUES for s in range(seeds)]
+
+
+def table4_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, expert_joints=L, agent_joints=M, action_prior=action_prior)
+            for L, M in TABLE4_JOINTS for s in range(seeds)]
+
+
+def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, attention=True, action_prior=action_prior)
+            for s in range(seeds)]
+
+
+def project_root() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
+def figures_dir(budget: str) -> Path:
+    """``figures/quick`` for the smoke budget (ignored by git), ``figures/`` for default and paper."""
+    get_budget(budget)
+    return project_root() / "figures" / ("quick" if budget == "quick" else "")
+
+
+def seeds_for(budget: str, seeds: int | None) -> int:
+    """The notebook's seed count, or the budget's default."""
+    n = get_budget(budget).seeds if seeds is None else seeds
+    if not isinstance(n, int) or n < 1:
+        raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    return n
+
+
+def experts_table(budget: str, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
+                  jobs: int | None = None, executor: Executor | None = None) -> pd.DataFrame:
+    """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
+    results = str(default_results_dir() if results is None else results)
+    jobs = default_jobs() if jobs is None else jobs
+    own = executor is None
+    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        futures = [pool.submit(_expert_job, expert_config(j, 0, budget), results) for j in joints]
+        for f in tqdm(as_completed(futures), total=len(futures), desc=f"experts ({budget})", unit="run"):
+            f.result()
+    finally:
+        if own:
+            pool.shutdown()
+    rows = []
+    for j in joints:
+        config = expert_config(j, 0, budget)
+        directory, final = get_expert(config, results, progress=False)
+        demos = read_json(directory / "demos-100" / "demos.json")
+        base = baselines(j)
+        rows.append({"joints": j, "expert_return": final["eval_ret"], "expert_final_distance": final["eval_final_distance"],
+                     "expert_success": final["eval_success_rate"], "expert_ctrl": final["eval_ret_ctrl"],
+                     "train_steps": final["steps"], "best_step": final["best_step"], "wall_time_s": final["wall_time_s"],
+                     "demo_return": demos["mean_return"], "random_return": base["random"].ret,
+                     "zero_return": base["zero"].ret, "zero_final_distance": base["zero"].final_distance})
+    return pd.DataFrame(rows)

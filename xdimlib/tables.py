@@ -1,0 +1,206 @@
+"""Tables I–IV as Markdown and CSV: our mean ± 95% confidence interval over seeds beside the paper's figure.
+
+The confidence interval is Student's t: mean ± t(0.975, n − 1) · s / √n over the n seeds of a
+row (none for n = 1). The paper's numbers appear only in their own "paper" columns.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+
+# Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
+_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
+         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
+         2.045, 2.042]
+
+METHOD_NAMES = {
+    "gail+cca": "GAIL+CCA", "airl+cca": "AIRL+CCA", "airl+ae": "AE [Gupta+] (AIRL)",
+    "gail+ae": "AE [Gupta+] (GAIL)", "gail+shaping": "GAIL+StateShaping", "airl+shaping": "AIRL+StateShaping",
+    "gail+shaping+dann": "GAIL+StateShaping+DANN", "gail+shaping+mmd": "GAIL+StateShaping+MMD",
+    "airl+shaping+dann": "AIRL+StateShaping+DANN", "airl+shaping+mmd": "AIRL+StateShaping+MMD",
+    "gail+common": "GAIL+common dims (beyond paper)", "airl+common": "AIRL+common dims (beyond paper)",
+}
+
+PAPER_TABLE1 = {  # method: (cumulative reward, imitation rate %)
+    "expert": (-4.29, 100.0), "random": (-43.8, 0.0), "gail+cca": (-29.20, 37.0), "airl+cca": (-22.46, 54.0),
+    "airl+ae": (-22.91, 52.9), "gail+shaping": (-11.8, 81.0), "airl+shaping": (-11.07, 82.8),
+    "gail+shaping+dann": (-12.3, 80.0), "gail+shaping+mmd": (-8.57, 89.1), "airl+shaping+dann": (-40.7, 7.85),
+    "airl+shaping+mmd": (-10.20, 85.0),
+}
+PAPER_TABLE2 = {"1": (-11.07, 82.8), "2": (-12.9, 78.2), "3": (-12.8, 78.5), "random": (-13.3, 77.2)}
+PAPER_TABLE3 = {"0.0": (-11.07, 82.8), "fixed-random": (None, None), "random": (-12.1, 80.2)}
+"""The paper's Table III lists '0' and 'Random' only (its text also names 'Fix Random')."""
+PAPER_TABLE4 = {(3, 2): 82.8, (4, 2): -2.22, (4, 3): 91.2, (5, 2): 87.1, (5, 4): 92.3}
+
+
+def ci95(values: np.ndarray) -> tuple[float, float]:
+    """(mean, half-width of the 95% t interval); half-width NaN for a single value."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return float("nan"), float("nan")
+    if len(v) == 1:
+        return float(v[0]), float("nan")
+    t = _T975[len(v) - 2] if len(v) - 1 <= len(_T975) else 1.96
+    return float(v.mean()), float(t * v.std(ddof=1) / math.sqrt(len(v)))
+
+
+def _fmt(mean: float, half: float, scale: float = 1.0, digits: int = 2) -> str:
+    if not math.isfinite(mean):
+        return "—"
+    if not math.isfinite(half):
+        return f"{mean * scale:.{digits}f}"
+    return f"{mean * scale:.{digits}f} ± {half * scale:.{digits}f}"
+
+
+def _paper(x: float | None, digits: int = 2) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+COLUMNS = ["return", "ratio_random", "ratio_zero", "final_distance", "success"]
+SOURCE = {"return": "ta_ret", "ratio_random": "ratio_random", "ratio_zero": "ratio_zero",
+          "final_distance": "ta_final_distance", "success": "ta_success_rate"}
+
+
+def summarise(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """Mean and CI half-width of each metric per group of ``keys`` (groups keep their first-seen order)."""
+    rows = []
+    for key, group in df.groupby(keys, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        row = dict(zip(keys, key), seeds=len(group), wall_time_s=float(group["wall_time_s"].mean()))
+        for col in COLUMNS:
+            row[f"{col}_mean"], row[f"{col}_ci95"] = ci95(group[SOURCE[col]].to_numpy())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
+    """Expert / random / zero-action rows for a target body, as summarise() rows (their ratios are by definition)."""
+    out = []
+    for name, label in (("expert", "Expert (PPO, true reward)"), ("random", "Random agent"),
+                        ("zero", "Zero action (do nothing)")):
+        ret = refs[name]
+        out.append({"label": f"{label}, {joints} joints", "action_prior": "—", "seeds": 1,
+                    "return_mean": ret, "return_ci95": float("nan"),
+                    "ratio_random_mean": (ret - refs["random"]) / (refs["expert"] - refs["random"]),
+                    "ratio_random_ci95": float("nan"),
+                    "ratio_zero_mean": (ret - refs["zero"]) / (refs["expert"] - refs["zero"]),
+                    "ratio_zero_ci95": float("nan"),
+                    "final_distance_mean": refs[f"{name}_final_distance"], "final_distance_ci95": float("nan"),
+                    "success_mean": float("nan"), "success_ci95": float("nan"), "paper_key": name})
+    return out
+
+
+def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float | None]], title: str,
+           notebook: str, budget: str, out_dir: str | Path, name: str) -> str:
+    """Write ``name``.md and ``name``.csv (each starting with a line saying what generated it); return the Markdown."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    header = f"generated by notebooks/{notebook}.ipynb, budget '{budget}', xdimlib {__version__}"
+    table = []
+    for r in rows:
+        p_ret, p_ratio = paper(r)
+        table.append({
+            "Method": r["label"], "Action prior c": r["action_prior"], "Seeds": r["seeds"],
+            "Return": _fmt(r["return_mean"], r["return_ci95"]), "Paper return": _paper(p_ret),
+            "Ratio (random) %": _fmt(r["ratio_random_mean"], r["ratio_random_ci95"], 100, 1),
+            "Paper ratio %": _paper(p_ratio, 1),
+            "Ratio (zero-action) %": _fmt(r["ratio_zero_mean"], r["ratio_zero_ci95"], 100, 1),
+            "Final distance": _fmt(r["final_distance_mean"], r["final_distance_ci95"], 1, 3),
+            "Success %": _fmt(r["success_mean"], r["success_ci95"], 100, 0),
+        })
+    md = pd.DataFrame(table)
+    lines = [f"<!-- {header} -->", f"**{title}**", "",
+             "| " + " | ".join(md.columns) + " |", "|" + "---|" * len(md.columns)]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in md.itertuples(index=False)]
+    lines += ["", "Mean ± 95% t-interval over seeds; ratios are eq. (15) with the random agent (the paper's) and "
+              "the zero-action policy as baseline; success: final fingertip–target distance < 0.02; "
+              "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper)."]
+    text = "\n".join(lines) + "\n"
+    (out_dir / f"{name}.md").write_text(text)
+    csv = pd.DataFrame([{k: v for k, v in r.items() if k != "paper_key"} | dict(zip(("paper_return", "paper_ratio"),
+                                                                                    paper(r))) for r in rows])
+    with open(out_dir / f"{name}.csv", "w") as f:
+        f.write(f"# {header}\n")
+        csv.to_csv(f, index=False)
+    return text
+
+
+def read_table_csv(path: str | Path) -> pd.DataFrame:
+    """A table CSV written by render() (its first line is the provenance comment)."""
+    return pd.read_csv(path, comment="#")
+
+
+def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper_key: Callable[[dict], object]) -> list[dict]:
+    rows = summarise(df, keys).to_dict("records")
+    for r in rows:
+        r["label"], r["paper_key"] = label(r), paper_key(r)
+    return rows
+
+
+def table1_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
+    """Baselines, then one row per (method, action prior), 3 → 2 joints."""
+    return baseline_rows(refs, 2) + _rows(df, ["method", "action_prior"], lambda r: METHOD_NAMES[r["method"]],
+                                          lambda r: r["method"])
+
+
+def table1_paper(row: dict) -> tuple[float | None, float | None]:
+    return PAPER_TABLE1.get(row["paper_key"], (None, None))
+
+
+def table2_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
+    return baseline_rows(refs, 2) + _rows(
+        df, ["insert_slot", "action_prior"],
+        lambda r: "Random" if r["insert_slot"] == "random" else f"Joint {r['insert_slot']}",
+        lambda r: r["insert_slot"])
+
+
+def table2_paper(row: dict) -> tuple[float | None, float | None]:
+    return PAPER_TABLE2.get(row["paper_key"], PAPER_TABLE1.get(row["paper_key"], (None, None)))
+
+
+def table3_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
+    names = {"0.0": "0", "fixed-random": "Fixed random (one U(0,1) per run)", "random": "Random (U(0,1) per state)"}
+    return baseline_rows(refs, 2) + _rows(df, ["insert_value", "action_prior"], lambda r: names[r["insert_value"]],
+                                          lambda r: r["insert_value"])
+
+
+def table3_paper(row: dict) -> tuple[float | None, float | None]:
+    return PAPER_TABLE3.get(row["paper_key"], PAPER_TABLE1.get(row["paper_key"], (None, None)))
+
+
+def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
+    """One row per (expert joints L, agent joints M); baselines for every target body."""
+    rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
+    return rows + _rows(df, ["expert_joints", "agent_joints", "action_prior"],
+                        lambda r: f"{r['expert_joints']} → {r['agent_joints']} joints",
+                        lambda r: (r["expert_joints"], r["agent_joints"]))
+
+
+def table4_paper(row: dict) -> tuple[float | None, float | None]:
+    key = row["paper_key"]
+    if isinstance(key, tuple):
+        return None, PAPER_TABLE4.get(key)
+    return PAPER_TABLE1.get(key, (None, None)) if key in ("expert", "random") else (None, None)
+
+
+def write_frame(df: pd.DataFrame, out_dir: str | Path, name: str, notebook: str, budget: str, title: str,
+                digits: int = 3) -> None:
+    """A plain results frame as Markdown and CSV, each starting with the line saying what generated it."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    header = f"generated by notebooks/{notebook}.ipynb, budget '{budget}', xdimlib {__version__}"
+    cells = [[f"{v:.{digits}f}" if isinstance(v, float) else str(v) for v in row] for row in df.itertuples(index=False)]
+    lines = [f"<!-- {header} -->", f"**{title}**", "", "| " + " | ".join(df.columns) + " |",
+             "|" + "---|" * len(df.columns)] + ["| " + " | ".join(c) + " |" for c in cells]
+    (out_dir / f"{name}.md").write_text("\n".join(lines) + "\n")
+    with open(out_dir / f"{name}.csv", "w") as f:
+        f.write(f"# {header}\n")
+        df.to_csv(f, index=False)
