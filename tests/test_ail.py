@@ -202,3 +202,17 @@ def test_interrupted_imitation_resumes_to_the_same_end(tiny_budget, monkeypatch)
     # a finished run is reused, not retrained
     monkeypatch.setattr(AILTrainer, "iterate", lambda self: pytest.fail("retrained a finished run"))
     assert run_imitation(config, "tiny", tiny_budget, progress=False) == final
+
+
+def test_sweep_runs_on_any_executor_and_skips_finished_runs(tiny_budget, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    configs = [AILConfig(method=m, steps=800, ppo=SMALL_PPO) for m in ("gail+shaping", "airl+cca")]
+    with ThreadPoolExecutor(2) as pool:
+        out = experiments.run_sweep(configs, "tiny", tiny_budget, executor=pool)
+    assert [o["method"] for o in out] == ["gail+shaping", "airl+cca"]
+    monkeypatch.setattr(experiments, "_execute", lambda phases, *a: pytest.fail("started work")
+                        if any(phases) else None)
+    assert experiments.run_sweep(configs, "tiny", tiny_budget) == out
+    with pytest.raises(ValueError, match="unknown method"):
+        experiments.run_sweep([AILConfig(method="nope")], "tiny", tiny_budget)

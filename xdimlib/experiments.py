@@ -94,8 +94,8 @@ def finished(directory: Path) -> dict | None:
 
 
 def expert_config(joints: int, seed: int = 0, budget: str = "default") -> ExpertConfig:
-    check_num_joints(joints, "joints")
-    return ExpertConfig(joints=joints, seed=seed, total_steps=get_budget(budget).expert_steps[joints])
+    joints = check_num_joints(joints, "joints")  # also turns numpy integers into int
+    return ExpertConfig(joints=joints, seed=int(seed), total_steps=get_budget(budget).expert_steps[joints])
 
 
 def expert_dir(config: ExpertConfig, results: str | Path | None = None) -> Path:
@@ -243,6 +243,11 @@ def run_imitation(config: AILConfig, budget: str = "default", results: str | Pat
 # --- sweeps --------------------------------------------------------------------------------------------
 
 
+def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:
+    directory = expert_dir(config, results)
+    return finished(directory) is not None and (directory / "demos-100" / "demos.json").exists()
+
+
 def _init_worker() -> None:
     torch.set_num_threads(1)
 
@@ -253,6 +258,26 @@ def _expert_job(config: ExpertConfig, results: str) -> None:
 
 def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
     return run_imitation(config, budget, results, progress=False)
+
+
+def _execute(phases: list[list[tuple]], jobs: int, executor: Executor | None, desc: str) -> None:
+    """Run (function, args) tasks phase by phase on ``executor`` (default: a spawn process pool), one progress bar.
+
+    Nothing starts when there is nothing to do, so a finished sweep costs no worker start-up.
+    """
+    total = sum(map(len, phases))
+    if total == 0:
+        return
+    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        with tqdm(total=total, desc=desc, unit="run") as bar:
+            for phase in phases:
+                for f in as_completed([pool.submit(fn, *args) for fn, args in phase]):
+                    f.result()
+                    bar.update()
+    finally:
+        if executor is None:
+            pool.shutdown()
 
 
 def default_jobs() -> int:
@@ -272,23 +297,12 @@ def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None 
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ValueError(f"jobs must be ≥ 1, got {jobs!r}")
-    experts = sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
-    own = executor is None
-    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
-    try:
-        with tqdm(total=len(experts) + len(configs), desc=f"sweep ({budget})", unit="run") as bar:
-            for f in as_completed([pool.submit(_expert_job, expert_config(j, 0, budget), results) for j in experts]):
-                f.result()
-                bar.update()
-            futures = {pool.submit(_imitation_job, c, budget, results): i for i, c in enumerate(configs)}
-            out: list[dict | None] = [None] * len(configs)
-            for f in as_completed(futures):
-                out[futures[f]] = f.result()
-                bar.update()
-    finally:
-        if own:
-            pool.shutdown()
-    return out  # type: ignore[return-value]
+    experts = [j for j in sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
+               if not _demos_ready(expert_config(j, 0, budget), results)]
+    todo = [c for c in configs if finished(imitation_dir(c, budget, results)) is None]
+    _execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
+              [(_imitation_job, (c, budget, results)) for c in todo]], jobs, executor, f"sweep ({budget})")
+    return [finished(imitation_dir(c, budget, results)) for c in configs]  # type: ignore[misc]
 
 
 def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
@@ -382,15 +396,8 @@ def experts_table(budget: str, joints: tuple[int, ...] = (2, 3, 4, 5, 6), result
     """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
     results = str(default_results_dir() if results is None else results)
     jobs = default_jobs() if jobs is None else jobs
-    own = executor is None
-    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
-    try:
-        futures = [pool.submit(_expert_job, expert_config(j, 0, budget), results) for j in joints]
-        for f in tqdm(as_completed(futures), total=len(futures), desc=f"experts ({budget})", unit="run"):
-            f.result()
-    finally:
-        if own:
-            pool.shutdown()
+    _execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
+               if not _demos_ready(expert_config(j, 0, budget), results)]], jobs, executor, f"experts ({budget})")
     rows = []
     for j in joints:
         config = expert_config(j, 0, budget)

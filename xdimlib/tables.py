@@ -94,7 +94,8 @@ def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
                     "ratio_zero_mean": (ret - refs["zero"]) / (refs["expert"] - refs["zero"]),
                     "ratio_zero_ci95": float("nan"),
                     "final_distance_mean": refs[f"{name}_final_distance"], "final_distance_ci95": float("nan"),
-                    "success_mean": float("nan"), "success_ci95": float("nan"), "paper_key": name})
+                    "success_mean": float("nan"), "success_ci95": float("nan"),
+                    "paper_key": name if joints == 2 else None})  # the paper's rows are 2-joint
     return out
 
 
