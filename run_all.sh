@@ -19,8 +19,10 @@ setup() {
   if [[ -x $PY && -f $stamp && $(cat "$stamp") == "$want" ]]; then return; fi
   echo "run_all.sh: setting up $VENV from requirements.lock (first use; a few minutes)"
   [[ -x $PY ]] || python3 -m venv "$VENV"
-  "$PY" -m pip install -q --disable-pip-version-check -r requirements.lock
-  "$PY" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e . >/dev/null
+  # (pip warns about local package folders some machines configure but lack: noise, filtered out)
+  "$PY" -m pip install -q --disable-pip-version-check -r requirements.lock 2>&1 | { grep -v "^WARNING: Location" || true; }
+  "$PY" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e . 2>&1 \
+    | { grep -v "^WARNING: Location\|^ *\(Building\|Installing\|Preparing\)" || true; } >/dev/null
   "$PY" -m ipykernel install --sys-prefix --name "$KERNEL" --display-name "xdimlib (.venv)" >/dev/null
   echo "$want" > "$stamp"
 }
