@@ -126,7 +126,7 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> di
 
 
 def print_ppo(rates: dict[str, float]) -> None:
-    for name in ("raw mj_step (1 core)", "xdimlib BatchedReacherEnv(64)", "PPO training (collect + update)"):
+    for name in [k for k in rates if not k.startswith(("share", "torch"))]:
         print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
     print(f"time in collection {rates['share collect']:.0%}, in updates {rates['share update']:.0%}, "
           f"torch threads {rates['torch threads']}")

@@ -1,0 +1,21 @@
+"""The benchmarks run and report every rate they promise (their timings are not asserted)."""
+
+from xdimlib.bench import bench_ail, bench_envs, bench_ppo, print_ail, print_envs, print_ppo
+
+
+def test_bench_envs_reports_all_five_rates(capsys):
+    rates = bench_envs(num_envs=4, num_joints=2, steps=50, repeats=1)
+    assert len(rates) == 6 and all(r > 0 for r in rates.values())
+    print_envs(rates, 4)
+    out = capsys.readouterr().out
+    assert "ratio batched / gymnasium SyncVectorEnv" in out and "ratio batched / raw mj_step" in out
+
+
+def test_bench_ppo_and_ail_report_ratios(capsys):
+    ppo = bench_ppo(num_joints=2, steps=3200, repeats=1)
+    assert ppo["PPO training (collect + update)"] > 0 and 0 < ppo["share update"] < 1
+    print_ppo(ppo)
+    ail = bench_ail("gail+shaping", steps=3200, repeats=1)
+    print_ail(ail, "gail+shaping")
+    out = capsys.readouterr().out
+    assert "ratio PPO training / raw mj_step" in out and "ratio imitation / PPO" in out
