@@ -102,17 +102,19 @@ def test_update_changes_policy_and_rejects_bad_rewards():
         ppo.update(rollout, bad)
 
 
-def test_learns_on_reacher_quickly():
-    """A smoke check that PPO learns: 150k steps lift the training return clearly above the first rollout's.
+def test_learns_from_the_rewards_it_is_given():
+    """PPO optimises the caller's reward: rewarded with the control cost alone, it learns to stop moving.
 
-    (Expert quality is measured by ``xdim train-expert``, not here: it takes 1.5M steps.)"""
-    ppo = PPO(BatchedReacherEnv(64, 2), PPOConfig(), seed=0, total_steps=1_500_000)
-    first = None
-    while ppo.steps < 150_000:
+    (Expert quality on the true reward is measured by ``xdim train-expert``: it takes 1.5M steps.)"""
+    config = PPOConfig(num_envs=16, minibatch_size=800)
+    ppo = PPO(BatchedReacherEnv(16, 2), config, seed=0, total_steps=10**6)
+    costs = []
+    for _ in range(80):
         rollout = ppo.collect()
-        first = rollout.episode_returns().mean() if first is None else first
-        ppo.update(rollout, rollout.env_rewards)
-    assert rollout.episode_returns().mean() > first + 3
+        costs.append(rollout.reward_ctrl.sum(0).mean())
+        ppo.update(rollout, rollout.reward_ctrl)
+    assert np.mean(costs[-5:]) > 0.7 * np.mean(costs[:5])  # at least 30% less effort (costs are negative)
+    assert ppo.agent.log_std.exp().mean() < np.exp(PPOConfig().init_log_std)
 
 
 def test_seeded_runs_are_deterministic():
