@@ -18,12 +18,18 @@ from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv
 
 def median_rate(fn: Callable[[], int], repeats: int = 5) -> float:
     """Median of ``repeats`` timings of ``fn`` (which returns the env-steps it took), in steps/s."""
-    rates = []
+    return median_rates({"fn": fn}, repeats)["fn"]
+
+
+def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
+    """Median steps/s of each function, timed round-robin so that a noisy spell hits all of them alike."""
+    rates: dict[str, list[float]] = {name: [] for name in fns}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        n = fn()
-        rates.append(n / (time.perf_counter() - t0))
-    return statistics.median(rates)
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            n = fn()
+            rates[name].append(n / (time.perf_counter() - t0))
+    return {name: statistics.median(r) for name, r in rates.items()}
 
 
 def raw_mujoco_rate(num_joints: int, steps: int) -> Callable[[], int]:
@@ -67,18 +73,16 @@ def vector_env_rate(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> Ca
 def bench_envs(num_envs: int = 64, num_joints: int = 2, steps: int = 20 * EPISODE_STEPS,
                repeats: int = 5) -> dict[str, float]:
     """env-steps/s of raw MuJoCo, gymnasium Reacher-v5 (single and SyncVectorEnv), ours (single, batched)."""
-    rates = {
-        "raw mj_step (1 core)": median_rate(raw_mujoco_rate(num_joints, steps * 10), repeats),
-        "gymnasium Reacher-v5": median_rate(single_env_rate(gym.make("Reacher-v5"), steps * 10), repeats),
-        f"gymnasium Reacher-v5 SyncVectorEnv({num_envs})": median_rate(
-            vector_env_rate(gym.make_vec("Reacher-v5", num_envs=num_envs, vectorization_mode="sync"), steps), repeats),
-        "xdimlib Reacher-v0": median_rate(single_env_rate(ReacherEnv(num_joints), steps * 10), repeats),
-        f"xdimlib BatchedReacherEnv({num_envs})": median_rate(
-            vector_env_rate(BatchedReacherEnv(num_envs, num_joints), steps), repeats),
-        f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)": median_rate(
-            vector_env_rate(BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps), repeats),
-    }
-    return rates
+    return median_rates({
+        "raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps * 10),
+        "gymnasium Reacher-v5": single_env_rate(gym.make("Reacher-v5"), steps * 10),
+        f"gymnasium Reacher-v5 SyncVectorEnv({num_envs})": vector_env_rate(
+            gym.make_vec("Reacher-v5", num_envs=num_envs, vectorization_mode="sync"), steps),
+        "xdimlib Reacher-v0": single_env_rate(ReacherEnv(num_joints), steps * 10),
+        f"xdimlib BatchedReacherEnv({num_envs})": vector_env_rate(BatchedReacherEnv(num_envs, num_joints), steps),
+        f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)": vector_env_rate(
+            BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps),
+    }, repeats)
 
 
 def print_envs(rates: dict[str, float], num_envs: int) -> None:
@@ -100,9 +104,10 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> di
     from .ppo import PPO, PPOConfig
 
     config = PPOConfig()
-    times = {"collect": [], "update": [], "total": []}
-    for r in range(repeats):
-        ppo = PPO(BatchedReacherEnv(config.num_envs, num_joints), config, seed=r, total_steps=steps)
+    shares: list[float] = []  # fraction of each training run spent collecting
+
+    def train() -> int:
+        ppo = PPO(BatchedReacherEnv(config.num_envs, num_joints), config, seed=len(shares), total_steps=steps)
         t_collect = t_update = 0.0
         while ppo.steps < steps:
             t0 = time.perf_counter()
@@ -110,19 +115,17 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> di
             t1 = time.perf_counter()
             ppo.update(rollout, rollout.env_rewards)
             t_collect, t_update = t_collect + t1 - t0, t_update + time.perf_counter() - t1
-        times["collect"].append(t_collect)
-        times["update"].append(t_update)
-        times["total"].append(t_collect + t_update)
-    total = statistics.median(times["total"])
-    return {
-        "raw mj_step (1 core)": median_rate(raw_mujoco_rate(num_joints, steps // 4), repeats),
-        f"xdimlib BatchedReacherEnv({config.num_envs})": median_rate(
-            vector_env_rate(BatchedReacherEnv(config.num_envs, num_joints), steps // config.num_envs // 4), repeats),
-        "PPO training (collect + update)": steps / total,
-        "share collect": statistics.median(times["collect"]) / total,
-        "share update": statistics.median(times["update"]) / total,
-        "torch threads": torch.get_num_threads(),
-    }
+        shares.append(t_collect / (t_collect + t_update))
+        return ppo.steps
+
+    rates: dict[str, float] = median_rates({
+        "raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps // 4),
+        f"xdimlib BatchedReacherEnv({config.num_envs})": vector_env_rate(
+            BatchedReacherEnv(config.num_envs, num_joints), steps // config.num_envs // 4),
+        "PPO training (collect + update)": train,
+    }, repeats)
+    share = statistics.median(shares)
+    return {**rates, "share collect": share, "share update": 1 - share, "torch threads": torch.get_num_threads()}
 
 
 def print_ppo(rates: dict[str, float]) -> None:
@@ -165,7 +168,7 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
             learner.update(rollout, rollout.env_rewards)
         return learner.steps
 
-    return {"ppo": median_rate(ppo, repeats), "ail": median_rate(ail, repeats)}
+    return median_rates({"ppo": ppo, "ail": ail}, repeats)
 
 
 def print_ail(rates: dict[str, float], method: str) -> None:
