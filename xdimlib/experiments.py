@@ -66,9 +66,13 @@ def get_budget(name: str) -> Budget:
     return BUDGETS[name]
 
 
+def project_root() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
 def default_results_dir() -> Path:
     """``$XDIM_RESULTS`` or ``results/`` beside the notebooks (the repository root)."""
-    return Path(os.environ.get("XDIM_RESULTS", Path(__file__).resolve().parent.parent / "results"))
+    return Path(os.environ.get("XDIM_RESULTS", project_root() / "results"))
 
 
 def config_hash(config: dict) -> str:
@@ -371,10 +375,6 @@ def table4_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[A
 def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
     return [imitation_config(budget, "airl+shaping", s, attention=True, action_prior=action_prior)
             for s in range(seeds)]
-
-
-def project_root() -> Path:
-    return Path(__file__).resolve().parent.parent
 
 
 def figures_dir(budget: str) -> Path:
