@@ -95,7 +95,7 @@ def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
                     "ratio_zero_ci95": float("nan"),
                     "final_distance_mean": refs[f"{name}_final_distance"], "final_distance_ci95": float("nan"),
                     "success_mean": float("nan"), "success_ci95": float("nan"),
-                    "paper_key": name if joints == 2 else None})  # the paper's rows are 2-joint
+                    "paper_key": ("baseline", name) if joints == 2 else None})  # the paper's rows are 2-joint
     return out
 
 
@@ -152,8 +152,16 @@ def table1_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
                                           lambda r: r["method"])
 
 
+def _paper_of(row: dict, table: dict) -> tuple[float | None, float | None]:
+    """The paper's (return, ratio) for a row: baselines from Table I's expert/random rows, methods from ``table``."""
+    key = row["paper_key"]
+    if isinstance(key, tuple) and key[0] == "baseline":
+        return PAPER_TABLE1.get(key[1], (None, None))
+    return table.get(key, (None, None))
+
+
 def table1_paper(row: dict) -> tuple[float | None, float | None]:
-    return PAPER_TABLE1.get(row["paper_key"], (None, None))
+    return _paper_of(row, PAPER_TABLE1)
 
 
 def table2_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
@@ -164,7 +172,7 @@ def table2_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
 
 
 def table2_paper(row: dict) -> tuple[float | None, float | None]:
-    return PAPER_TABLE2.get(row["paper_key"], PAPER_TABLE1.get(row["paper_key"], (None, None)))
+    return _paper_of(row, PAPER_TABLE2)
 
 
 def table3_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
@@ -174,7 +182,7 @@ def table3_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
 
 
 def table3_paper(row: dict) -> tuple[float | None, float | None]:
-    return PAPER_TABLE3.get(row["paper_key"], PAPER_TABLE1.get(row["paper_key"], (None, None)))
+    return _paper_of(row, PAPER_TABLE3)
 
 
 def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
@@ -187,9 +195,9 @@ def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -
 
 def table4_paper(row: dict) -> tuple[float | None, float | None]:
     key = row["paper_key"]
-    if isinstance(key, tuple):
+    if isinstance(key, tuple) and key[0] != "baseline":
         return None, PAPER_TABLE4.get(key)
-    return PAPER_TABLE1.get(key, (None, None)) if key in ("expert", "random") else (None, None)
+    return _paper_of(row, {})
 
 
 def write_frame(df: pd.DataFrame, out_dir: str | Path, name: str, notebook: str, budget: str, title: str,
