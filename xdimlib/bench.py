@@ -16,11 +16,6 @@ import numpy as np
 from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv
 
 
-def median_rate(fn: Callable[[], int], repeats: int = 5) -> float:
-    """Median of ``repeats`` timings of ``fn`` (which returns the env-steps it took), in steps/s."""
-    return median_rates({"fn": fn}, repeats)["fn"]
-
-
 def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
     """Median steps/s of each function, timed round-robin so that a noisy spell hits all of them alike."""
     rates: dict[str, list[float]] = {name: [] for name in fns}

@@ -66,15 +66,13 @@ def _parse_value(text: str):
 
 
 def _imitate(args: argparse.Namespace) -> None:
-    from .ail import AILConfig
-    from .experiments import get_budget, imitation_dir, run_imitation
-    steps = args.steps
-    if steps is None:
-        b = get_budget(args.budget)
-        steps = b.airl_steps if args.method.startswith("airl") else b.gail_steps
-    config = AILConfig(method=args.method, expert_joints=args.expert_joints, agent_joints=args.agent_joints,
-                       insert_slot=args.insert_slot, insert_value=args.insert_value, attention=args.attention,
-                       action_prior=args.action_prior, steps=steps, seed=args.seed)
+    from .experiments import imitation_config, imitation_dir, run_imitation
+    config = imitation_config(args.budget, args.method, args.seed, expert_joints=args.expert_joints,
+                              agent_joints=args.agent_joints, insert_slot=args.insert_slot,
+                              insert_value=args.insert_value, attention=args.attention,
+                              action_prior=args.action_prior)
+    if args.steps is not None:
+        config = dataclasses.replace(config, steps=args.steps)
     config.validate()
     results = args.out
     final = run_imitation(config, args.budget, results, resume=args.resume)

@@ -26,8 +26,8 @@ from .envs import BatchedReacherEnv
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """PPO hyperparameters. The paper gives γ and λ; the rest start from CleanRL's MuJoCo defaults,
-    with the whole rollout as one minibatch (measured on 2-joint experts: same returns at 1.5M
-    steps as minibatches of 800, 30% faster)."""
+    with the whole rollout as one minibatch (measured once each on 2-joint experts at 1.5M steps:
+    return −4.13 at ≈ 20k env-steps/s against −4.15 at 14.5k with minibatches of 800, lr 3e-4)."""
 
     num_envs: int = 64
     """Parallel arms; one rollout holds num_envs × num_steps transitions."""
@@ -297,18 +297,16 @@ class PPO:
         if c.anneal_lr:
             frac = max(0.0, 1.0 - (self.steps - rollout.num_transitions) / self.total_steps)
             self.optimizer.param_groups[0]["lr"] = frac * c.learning_rate
-        b_obs = obs
         b_act = torch.from_numpy(rollout.actions.reshape(-1, rollout.actions.shape[-1]))
         b_logp = torch.from_numpy(rollout.log_probs.reshape(-1))
         b_adv = torch.from_numpy(adv.reshape(-1)).float()
         b_ret = torch.from_numpy(ret.reshape(-1)).float()
-        n = b_obs.shape[0]
-        stats: dict[str, float] = {}
+        n = obs.shape[0]
         for _ in range(c.update_epochs):
             perm = torch.randperm(n, generator=self.generator)
             for start in range(0, n - c.minibatch_size + 1, c.minibatch_size):
                 mb = perm[start:start + c.minibatch_size]
-                x = self.agent.normalize(b_obs[mb])
+                x = self.agent.normalize(obs[mb])
                 ratio = (gaussian_log_prob(self.agent.actor(x), self.agent.log_std, b_act[mb]) - b_logp[mb]).exp()
                 a = b_adv[mb]
                 a = (a - a.mean()) / (a.std() + 1e-8)
@@ -324,10 +322,9 @@ class PPO:
                 nn.utils.clip_grad_norm_(self.agent.parameters(), c.max_grad_norm)
                 self.optimizer.step()
         self.agent.obs_rms.update(rollout.obs)  # statistics change only between rollouts
-        stats.update(pg_loss=pg_loss.item(), v_loss=v_loss.item(), entropy=entropy.item(),
+        return dict(pg_loss=pg_loss.item(), v_loss=v_loss.item(), entropy=entropy.item(),
                      clip_frac=float(((ratio - 1).abs() > c.clip_coef).float().mean()),
                      lr=self.optimizer.param_groups[0]["lr"], std=float(self.agent.log_std.detach().exp().mean()))
-        return stats
 
     def log_prob_of(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """log π(a|s) under the current policy (AIRL's discriminator needs it)."""
