@@ -13,9 +13,10 @@ def test_bench_envs_reports_all_five_rates(capsys):
 
 def test_bench_ppo_and_ail_report_ratios(capsys):
     ppo = bench_ppo(num_joints=2, steps=3200, repeats=1)
-    assert ppo["PPO training (collect + update)"] > 0 and 0 < ppo["share update"] < 1
+    assert ppo["PPO training, imitation settings"] > 0 and ppo["PPO training, expert settings"] > 0
+    assert 0 < ppo["share collect, imitation"] < 1 and 0 < ppo["share collect, expert"] < 1
     print_ppo(ppo)
     ail = bench_ail("gail+shaping", steps=3200, repeats=1)
     print_ail(ail, "gail+shaping")
     out = capsys.readouterr().out
-    assert "ratio PPO training / raw mj_step" in out and "ratio imitation / PPO" in out
+    assert "expert settings:" in out and "ratio to raw mj_step" in out and "ratio imitation / PPO" in out

@@ -48,3 +48,14 @@ def test_render_writes_provenance_and_all_rows(tmp_path):
     assert "-11.00 ± " in md and "| 82.8 |" in md
     zero = csv.iloc[2]
     assert zero["ratio_random_mean"] == pytest.approx((-12 + 44) / 40) and zero["ratio_zero_mean"] == 0.0
+
+
+def test_table4_gives_paper_figures_to_the_papers_method_only():
+    pairs = pd.concat([_runs(expert_joints=4, agent_joints=2),
+                       _runs(expert_joints=4, agent_joints=2).assign(method="gail+common", action_prior=1.0)])
+    rows = tables.table4_rows(pairs, {2: REFS})
+    papers = {r["label"]: tables.table4_paper(r) for r in rows}
+    assert papers["AIRL+StateShaping, 4 → 2 joints"] == (None, -2.22)
+    assert papers["GAIL+common dims (beyond paper), 4 → 2 joints"] == (None, None)
+    assert papers["Expert (PPO, true reward), 2 joints"] == (-4.29, 100.0)
+    assert [r["seeds"] for r in rows[3:]] == [3, 3]

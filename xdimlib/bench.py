@@ -93,45 +93,56 @@ def print_envs(rates: dict[str, float], num_envs: int) -> None:
 
 
 def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> dict[str, float]:
-    """End-to-end PPO training env-steps/s (collection + updates) beside the raw simulator, in one run."""
+    """End-to-end PPO training env-steps/s (collection + updates) of the imitation learners' and the experts'
+    PPO settings, beside the raw simulator, in one run."""
     import torch
 
+    from .experts import EXPERT_PPO
     from .ppo import PPO, PPOConfig
 
-    config = PPOConfig()
-    shares: list[float] = []  # fraction of each training run spent collecting
+    configs = {"imitation": PPOConfig(), "expert": EXPERT_PPO}
+    shares: dict[str, list[float]] = {name: [] for name in configs}  # fraction of each run spent collecting
 
-    def train() -> int:
-        ppo = PPO(BatchedReacherEnv(config.num_envs, num_joints), config, seed=len(shares), total_steps=steps)
-        t_collect = t_update = 0.0
-        while ppo.steps < steps:
-            t0 = time.perf_counter()
-            rollout = ppo.collect()
-            t1 = time.perf_counter()
-            ppo.update(rollout, rollout.env_rewards)
-            t_collect, t_update = t_collect + t1 - t0, t_update + time.perf_counter() - t1
-        shares.append(t_collect / (t_collect + t_update))
-        return ppo.steps
+    def train(name: str) -> Callable[[], int]:
+        config = configs[name]
 
+        def run() -> int:
+            ppo = PPO(BatchedReacherEnv(config.num_envs, num_joints), config, seed=len(shares[name]),
+                      total_steps=steps)
+            t_collect = t_update = 0.0
+            while ppo.steps < steps:
+                t0 = time.perf_counter()
+                rollout = ppo.collect()
+                t1 = time.perf_counter()
+                ppo.update(rollout, rollout.env_rewards)
+                t_collect, t_update = t_collect + t1 - t0, t_update + time.perf_counter() - t1
+            shares[name].append(t_collect / (t_collect + t_update))
+            return ppo.steps
+        return run
+
+    num_envs = PPOConfig().num_envs
     rates: dict[str, float] = median_rates({
         "raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps // 4),
-        f"xdimlib BatchedReacherEnv({config.num_envs})": vector_env_rate(
-            BatchedReacherEnv(config.num_envs, num_joints), steps // config.num_envs // 4),
-        "PPO training (collect + update)": train,
+        f"xdimlib BatchedReacherEnv({num_envs})": vector_env_rate(
+            BatchedReacherEnv(num_envs, num_joints), steps // num_envs // 4),
+        **{f"PPO training, {name} settings": train(name) for name in configs},
     }, repeats)
-    share = statistics.median(shares)
-    return {**rates, "share collect": share, "share update": 1 - share, "torch threads": torch.get_num_threads()}
+    out = {**rates, "torch threads": torch.get_num_threads()}
+    for name in configs:
+        out[f"share collect, {name}"] = statistics.median(shares[name])
+    return out
 
 
 def print_ppo(rates: dict[str, float]) -> None:
     for name in [k for k in rates if not k.startswith(("share", "torch"))]:
         print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
-    print(f"time in collection {rates['share collect']:.0%}, in updates {rates['share update']:.0%}, "
-          f"torch threads {rates['torch threads']}")
-    ppo = rates["PPO training (collect + update)"]
-    print(f"ratio PPO training / raw mj_step: {ppo / rates['raw mj_step (1 core)']:.2f}")
-    print(f"ratio PPO training / Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, measured in issue #3): "
-          f"{ppo / 2700:.1f}x  (target ≥ 25k env-steps/s)")
+    print(f"torch threads {rates['torch threads']}")
+    for name in ("imitation", "expert"):
+        ppo = rates[f"PPO training, {name} settings"]
+        print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
+              f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}; "
+              f"to Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, issue #3) {ppo / 2700:.1f}x")
+    print("targets: ≥ 25k env-steps/s end to end; an expert's 1.5M steps within 2 minutes (≥ 12.5k)")
 
 
 def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int = 3) -> dict[str, float]:

@@ -13,9 +13,9 @@ EXPECTED_ROWS = {
     "table1": len(ex.TABLE1_METHODS) * 2 + 3,  # both action-prior settings + expert/random/zero
     "table2": len(ex.TABLE2_SLOTS) + 3,
     "table3": len(ex.TABLE3_VALUES) + 3,
-    "table4": len(ex.TABLE4_JOINTS) + 3 * len({m for _, m in ex.TABLE4_JOINTS}),
+    "table4": 2 * len(ex.TABLE4_JOINTS) + 3 * len({m for _, m in ex.TABLE4_JOINTS}),  # paper's method + best
 }
-FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png")
+FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png")
 
 
 def check_figures(directory: str | Path) -> list[str]:

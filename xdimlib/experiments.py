@@ -367,8 +367,9 @@ def table3_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[A
             for v in TABLE3_VALUES for s in range(seeds)]
 
 
-def table4_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
-    return [imitation_config(budget, "airl+shaping", s, expert_joints=L, agent_joints=M, action_prior=action_prior)
+def table4_configs(budget: str, seeds: int, action_prior: float = 0.0, method: str = "airl+shaping") -> list[AILConfig]:
+    """Table IV's joint pairs for ``method`` (the paper's is AIRL+StateShaping)."""
+    return [imitation_config(budget, method, s, expert_joints=L, agent_joints=M, action_prior=action_prior)
             for L, M in TABLE4_JOINTS for s in range(seeds)]
 
 

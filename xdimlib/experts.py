@@ -28,6 +28,14 @@ DEMO_SEED = 3_000_000
 """First env seed of the demonstration episodes (disjoint from evaluation and selection seeds)."""
 
 
+EXPERT_PPO = PPOConfig(hidden=128)
+"""The experts' PPO: the imitation learners' settings with hidden layers of 128 instead of 64. Measured on
+3-joint experts at 1.5M steps (returns on the 100 held-out episodes, seeds 0 / 1): hidden 64 −5.48 / —,
+hidden 128 −4.53 / −4.16, hidden 256 −4.46 / −4.35 (≈ 2× slower), minibatches of 800 −4.54 / −5.30, of 1600
+−4.84 / —, of 400 at lr 3e-4 −4.71 / —, hidden 128 with minibatches of 800 −5.18 / −4.39, 20 epochs −4.87 / —,
+rollouts of 25 steps −8.60 / —."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ExpertConfig:
     """One PPO expert on an N-joint body."""
@@ -38,7 +46,7 @@ class ExpertConfig:
     """Seed of the networks, the policy noise and the training envs."""
     total_steps: int = 1_500_000
     """Env steps of training."""
-    ppo: PPOConfig = PPOConfig()
+    ppo: PPOConfig = EXPERT_PPO
     """The PPO hyperparameters."""
     select_every: int = 100_000
     """Evaluate on the selection targets every this many steps and keep the best policy."""
@@ -94,7 +102,8 @@ def train_expert(config: ExpertConfig, out: str | Path, resume: bool = True, pro
         rollout = ppo.collect()
         stats = ppo.update(rollout, rollout.env_rewards)
         bar.update(rollout.num_transitions)
-        train_return = float(rollout.episode_returns().mean())
+        ended = rollout.episode_returns()  # empty when the rollout is shorter than an episode
+        train_return = float(ended.mean()) if len(ended) else float("nan")
         sps = (ppo.steps - start_steps) / (time.time() - start)
         row = {"step": ppo.steps, "train_return": train_return, "select_return": float("nan"), "steps_per_s": sps,
                **stats}

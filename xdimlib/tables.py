@@ -186,16 +186,20 @@ def table3_paper(row: dict) -> tuple[float | None, float | None]:
 
 
 def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
-    """One row per (expert joints L, agent joints M); baselines for every target body."""
+    """One row per (method, expert joints L, agent joints M, action prior); baselines for every target body.
+
+    Only AIRL+StateShaping rows carry the paper's figure (its Table IV has no other method)."""
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
-    return rows + _rows(df, ["expert_joints", "agent_joints", "action_prior"],
-                        lambda r: f"{r['expert_joints']} → {r['agent_joints']} joints",
-                        lambda r: (r["expert_joints"], r["agent_joints"]))
+    return rows + _rows(df, ["method", "expert_joints", "agent_joints", "action_prior"],
+                        lambda r: f"{METHOD_NAMES[r['method']]}, {r['expert_joints']} → {r['agent_joints']} joints",
+                        lambda r: (r["expert_joints"], r["agent_joints"]) if r["method"] == "airl+shaping" else None)
 
 
 def table4_paper(row: dict) -> tuple[float | None, float | None]:
     key = row["paper_key"]
-    if isinstance(key, tuple) and key[0] != "baseline":
+    if key is None:
+        return None, None
+    if key[0] != "baseline":
         return None, PAPER_TABLE4.get(key)
     return _paper_of(row, {})
 
