@@ -32,8 +32,8 @@ EXPERT_PPO = PPOConfig(hidden=128)
 """The experts' PPO: the imitation learners' settings with hidden layers of 128 instead of 64. Measured on
 3-joint experts at 1.5M steps (returns on the 100 held-out episodes, seeds 0 / 1): hidden 64 −5.48 / —,
 hidden 128 −4.53 / −4.16, hidden 256 −4.46 / −4.35 (≈ 2× slower), minibatches of 800 −4.54 / −5.30, of 1600
-−4.84 / —, of 400 at lr 3e-4 −4.71 / —, hidden 128 with minibatches of 800 −5.18 / −4.39, 20 epochs −4.87 / —,
-rollouts of 25 steps −8.60 / —."""
+−4.84 / —, of 400 at lr 3e-4 −4.71 / —, hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3
+−5.09 / −5.11, with initial log-std −1 −4.32 / −4.85, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
 
 
 @dataclasses.dataclass(frozen=True)
