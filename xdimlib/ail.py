@@ -443,8 +443,8 @@ class AILTrainer:
         self.sa.update(sa, r_sa)
         self.ta.update(ta, r_ta)
         self.iteration += 1
-        stats.update(step=self.steps, sa_return=float(sa.episode_returns().mean()),
-                     ta_return=float(ta.episode_returns().mean()), ta_final_distance=float(ta.distance[-1].mean()),
+        stats.update(step=self.steps, sa_return=sa.mean_episode_return(),
+                     ta_return=ta.mean_episode_return(), ta_final_distance=float(ta.distance[-1].mean()),
                      sa_learned_reward=float(r_sa.mean()), ta_learned_reward=float(r_ta.mean()))
         return stats
 

@@ -137,7 +137,7 @@ def print_ppo(rates: dict[str, float]) -> None:
     for name in [k for k in rates if not k.startswith(("share", "torch"))]:
         print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
     print(f"torch threads {rates['torch threads']}")
-    for name in ("imitation", "expert"):
+    for name in [k.removeprefix("share collect, ") for k in rates if k.startswith("share collect, ")]:
         ppo = rates[f"PPO training, {name} settings"]
         print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
               f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}; "

@@ -102,8 +102,7 @@ def train_expert(config: ExpertConfig, out: str | Path, resume: bool = True, pro
         rollout = ppo.collect()
         stats = ppo.update(rollout, rollout.env_rewards)
         bar.update(rollout.num_transitions)
-        ended = rollout.episode_returns()  # empty when the rollout is shorter than an episode
-        train_return = float(ended.mean()) if len(ended) else float("nan")
+        train_return = rollout.mean_episode_return()
         sps = (ppo.steps - start_steps) / (time.time() - start)
         row = {"step": ppo.steps, "train_return": train_return, "select_return": float("nan"), "steps_per_s": sps,
                **stats}

@@ -7,9 +7,9 @@ reward the policy with a learned reward. Episodes end by truncation only (50 ste
 of the true next state is bootstrapped there (Stable-Baselines3 does the same).
 
 The paper does not give the policy: we use CleanRL's continuous-action agent, a Gaussian MLP
-(two tanh layers of 64) with a state-independent log-std and a separate 64-64 critic, with
-running observation normalisation (saved with the policy), return-based reward scaling,
-advantage normalisation and gradient clipping.
+(two tanh layers of 64; the experts use 128, see ``experts.EXPERT_PPO``) with a state-independent
+log-std and a separate critic of the same shape, with running observation normalisation (saved with
+the policy), return-based reward scaling, advantage normalisation and gradient clipping.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from .envs import BatchedReacherEnv
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """PPO hyperparameters. The paper gives γ and λ; the rest start from CleanRL's MuJoCo defaults,
-    with the whole rollout as one minibatch (measured once each on 2-joint experts at 1.5M steps:
+    with the whole rollout as one minibatch (measured once each on 64-wide 2-joint experts at 1.5M steps:
     return −4.13 at ≈ 20k env-steps/s against −4.15 at 14.5k with minibatches of 800, lr 3e-4)."""
 
     num_envs: int = 64
@@ -199,6 +199,11 @@ class Rollout:
     def episode_returns(self) -> np.ndarray:
         """True returns of the episodes that ended in this rollout (those that started in it, too)."""
         return episode_sums(self.env_rewards, self.episode_end)
+
+    def mean_episode_return(self) -> float:
+        """Mean of :meth:`episode_returns`; NaN when no episode ended (a rollout shorter than an episode)."""
+        ended = self.episode_returns()
+        return float(ended.mean()) if len(ended) else float("nan")
 
 
 def episode_sums(values: np.ndarray, episode_end: np.ndarray) -> np.ndarray:
