@@ -28,12 +28,19 @@ DEMO_SEED = 3_000_000
 """First env seed of the demonstration episodes (disjoint from evaluation and selection seeds)."""
 
 
-EXPERT_PPO = PPOConfig(hidden=128)
-"""The experts' PPO: the imitation learners' settings with hidden layers of 128 instead of 64. Measured on
-3-joint experts at 1.5M steps (returns on the 100 held-out episodes, seeds 0 / 1): hidden 64 −5.48 / —,
-hidden 128 −4.53 / −4.16, hidden 256 −4.46 / −4.35 (≈ 2× slower), minibatches of 800 −4.54 / −5.30, of 1600
-−4.84 / —, of 400 at lr 3e-4 −4.71 / —, hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3
-−5.09 / −5.11, with initial log-std −1 −4.32 / −4.85, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
+EXPERT_PPO = PPOConfig(hidden=128, gamma=0.98)
+"""The experts' PPO: the imitation learners' settings with hidden layers of 128 instead of 64 and γ = 0.98
+instead of the paper's 0.995 (a horizon 1/(1 − γ) of one 50-step episode; the imitation learners keep the
+paper's γ). Returns on the 100 held-out episodes at 1.5M steps, seeds 0 / 1 / 2:
+
+- γ = 0.98, hidden 128: 2 joints −3.94 / −4.00 / −4.02, 3 joints −3.92 / −3.80 / −3.85 (final distance 0.016–0.021);
+- γ = 0.99, hidden 128: 2 joints −4.11 / −4.10 / −3.98, 3 joints −4.14 / −3.99 / −4.11 (0.020–0.030);
+- γ = 0.995, hidden 128: 2 joints −4.62 / −4.44 / −4.20, 3 joints −4.53 / −4.16 / −4.53 (0.037–0.040).
+
+Variants at γ = 0.995 on 3 joints (seeds 0 / 1), none better than hidden 128: hidden 64 −5.48 / —, hidden 256
+−4.46 / −4.35 (≈ 2× slower), minibatches of 800 −4.54 / −5.30, of 1600 −4.84 / —, of 400 at lr 3e-4 −4.71 / —,
+hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3 −5.09 / −5.11, with initial log-std −1
+−4.32 / −4.85, with 128 arms −4.58 / −4.30, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
 
 
 @dataclasses.dataclass(frozen=True)
