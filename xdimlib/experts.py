@@ -37,6 +37,8 @@ paper's γ). Returns on the 100 held-out episodes at 1.5M steps, seeds 0 / 1 / 2
 - γ = 0.99, hidden 128: 2 joints −4.11 / −4.10 / −3.98, 3 joints −4.14 / −3.99 / −4.11 (0.020–0.030);
 - γ = 0.995, hidden 128: 2 joints −4.62 / −4.44 / −4.20, 3 joints −4.53 / −4.16 / −4.53 (0.037–0.040).
 
+On 4 / 5 / 6 joints (3M steps, seed 0) γ = 0.98 gave −3.28 / −3.52 / −3.59, γ = 0.995 −4.26 / −4.85 / −4.94.
+
 Variants at γ = 0.995 on 3 joints (seeds 0 / 1), none better than hidden 128: hidden 64 −5.48 / —, hidden 256
 −4.46 / −4.35 (≈ 2× slower), minibatches of 800 −4.54 / −5.30, of 1600 −4.84 / —, of 400 at lr 3e-4 −4.71 / —,
 hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3 −5.09 / −5.11, with initial log-std −1
