@@ -31,11 +31,11 @@ DEMO_SEED = 3_000_000
 EXPERT_PPO = PPOConfig(hidden=128, gamma=0.98)
 """The experts' PPO: the imitation learners' settings with hidden layers of 128 instead of 64 and γ = 0.98
 instead of the paper's 0.995 (a horizon 1/(1 − γ) of one 50-step episode; the imitation learners keep the
-paper's γ). Returns on the 100 held-out episodes at 1.5M steps, seeds 0 / 1 / 2:
+paper's γ). Returns on the 100 held-out episodes at 1.5M steps, seeds 0 / 1 / 2 (final distances):
 
-- γ = 0.98, hidden 128: 2 joints −3.94 / −4.00 / −4.02, 3 joints −3.92 / −3.80 / −3.85 (final distance 0.016–0.021);
-- γ = 0.99, hidden 128: 2 joints −4.11 / −4.10 / −3.98, 3 joints −4.14 / −3.99 / −4.11 (0.020–0.030);
-- γ = 0.995, hidden 128: 2 joints −4.62 / −4.44 / −4.20, 3 joints −4.53 / −4.16 / −4.53 (0.037–0.040).
+- γ = 0.98: 2 joints −3.94 / −4.00 / −4.02, 3 joints −3.92 / −3.80 / −3.85 (0.016–0.021);
+- γ = 0.99: 2 joints −4.11 / −4.10 / −3.98, 3 joints −4.14 / −3.99 / −4.11 (0.020–0.030);
+- γ = 0.995: 2 joints −4.62 / −4.44 / −4.20, 3 joints −4.53 / −4.16 / −4.53 (0.037–0.040).
 
 On 4 / 5 / 6 joints (3M steps, seed 0) γ = 0.98 gave −3.28 / −3.52 / −3.59, γ = 0.995 −4.26 / −4.85 / −4.94.
 

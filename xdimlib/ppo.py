@@ -7,9 +7,10 @@ reward the policy with a learned reward. Episodes end by truncation only (50 ste
 of the true next state is bootstrapped there (Stable-Baselines3 does the same).
 
 The paper does not give the policy: we use CleanRL's continuous-action agent, a Gaussian MLP
-(two tanh layers of 64; the experts use 128 and γ = 0.98, see ``experts.EXPERT_PPO``) with a state-independent
-log-std and a separate critic of the same shape, with running observation normalisation (saved with
-the policy), return-based reward scaling, advantage normalisation and gradient clipping.
+(two tanh layers of 64; the experts use 128 and γ = 0.98, see ``experts.EXPERT_PPO``) with a
+state-independent log-std and a separate critic of the same shape, with running observation
+normalisation (saved with the policy), return-based reward scaling, advantage normalisation and
+gradient clipping.
 """
 
 from __future__ import annotations
