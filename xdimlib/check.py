@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import experiments as ex
+from . import grids as ex
 from .tables import read_table_csv
 
 EXPECTED_ROWS = {

@@ -26,11 +26,11 @@ def _bench_ail(args: argparse.Namespace) -> None:
 
 
 def _train_expert(args: argparse.Namespace) -> None:
-    from .experiments import expert_config, get_expert
+    from .runs import expert_config, get_expert
     config = expert_config(args.joints, args.seed, args.budget)
     if args.steps is not None:
         config = dataclasses.replace(config, total_steps=args.steps)
-    directory, final = get_expert(config, args.results)
+    directory, final = get_expert(config, args.results, wait=args.wait)
     print(f"expert: {directory}")
     print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
           f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
@@ -38,10 +38,10 @@ def _train_expert(args: argparse.Namespace) -> None:
 
 
 def _demos(args: argparse.Namespace) -> None:
-    from .experiments import expert_config, get_demos
     from .experts import load_demos
+    from .runs import expert_config, get_demos
     config = expert_config(args.joints, args.seed, args.budget)
-    directory = get_demos(config, args.results, args.episodes)
+    directory = get_demos(config, args.results, args.episodes, wait=args.wait)
     demos = load_demos(directory)
     print(f"demos: {directory} ({demos.obs.shape[0]} episodes, mean return {demos.meta['mean_return']:.2f})")
 
@@ -66,7 +66,8 @@ def _parse_value(text: str):
 
 
 def _imitate(args: argparse.Namespace) -> None:
-    from .experiments import imitation_config, imitation_dir, run_imitation
+    from .grids import imitation_config
+    from .runs import imitation_dir, imitation_inputs, run_imitation
     config = imitation_config(args.budget, args.method, args.seed, expert_joints=args.expert_joints,
                               agent_joints=args.agent_joints, insert_slot=args.insert_slot,
                               insert_value=args.insert_value, attention=args.attention,
@@ -75,7 +76,8 @@ def _imitate(args: argparse.Namespace) -> None:
         config = dataclasses.replace(config, steps=args.steps)
     config.validate()
     results = args.out
-    final = run_imitation(config, args.budget, results, resume=args.resume)
+    inputs = imitation_inputs(config, args.budget, results)
+    final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
     print(f"run: {imitation_dir(config, args.budget, results)}")
     print(f"  TA return {final['ta_ret']:.2f} (expert {final['ref_expert']:.2f}, zero-action {final['ref_zero']:.2f}, "
           f"random {final['ref_random']:.2f}); imitation ratio {final['ratio_random']:.1%} (random baseline), "
@@ -96,9 +98,16 @@ def _add_expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--budget", default="default", help="budget preset that sets the training steps")
     p.add_argument("--results", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
+    _add_wait_arg(p)
+
+
+def _add_wait_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--wait", action=argparse.BooleanOptionalAction, default=True,
+                   help="wait for another process training the same run, then reuse its result (default: on)")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .methods import method_names
     parser = argparse.ArgumentParser(prog="xdim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -131,8 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     demos.set_defaults(func=_demos)
 
     im = sub.add_parser("imitate", help="one cross-dimension imitation run (cached under the results folder)")
-    im.add_argument("--method", default="airl+shaping",
-                    help="gail|airl + shaping[+dann|+mmd] | cca | ae | common, e.g. airl+shaping+dann")
+    im.add_argument("--method", default="airl+shaping", help=f"one of: {', '.join(method_names())}")
     im.add_argument("--expert-joints", type=int, default=3)
     im.add_argument("--agent-joints", type=int, default=2)
     im.add_argument("--insert-slot", type=_parse_slot, default=1, help="1|2|3|...|random, or a comma list")
@@ -145,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--out", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
     im.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                     help="resume an interrupted run from its checkpoint (default: on)")
+    _add_wait_arg(im)
     im.set_defaults(func=_imitate)
 
     chk = sub.add_parser("check-figures", help="check that every table has all its rows and Fig. 4 is an image")
@@ -154,10 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .cache import RunLockedError
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
-    except (ValueError, FileNotFoundError, FloatingPointError) as err:
+    except (ValueError, FileNotFoundError, FloatingPointError, RunLockedError) as err:
         print(f"xdim: error: {err}", file=sys.stderr)
         return 2
     return 0

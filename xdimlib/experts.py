@@ -1,31 +1,31 @@
 """PPO experts trained with the true reward, and their demonstrations D_SE (paper section V).
 
-An expert run directory holds ``config.json``, ``metrics.csv``, ``checkpoint.pt`` (to resume),
-``best.pt`` (the policy that scored best on the selection targets) and ``final.json`` (the best
-policy on the 100 held-out evaluation episodes). PPO on this task often gets worse late in
+An expert run folder (trained by ``runloop.train``) holds ``config.json``, ``metrics.csv``,
+``checkpoint.pt`` while it runs, ``best.pt`` (the policy that scored best on the selection
+targets), ``final.json`` (that policy on the 100 held-out evaluation episodes) and, once made,
+``demos-<episodes>/`` (its demonstrations). PPO on this task often gets worse late in
 training, so the best checkpoint, not the last, is the expert.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import time
 from pathlib import Path
 
 import numpy as np
-import torch
-from tqdm.auto import tqdm
 
 from . import __version__
 from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
-from .ppo import PPO, Agent, PPOConfig
-from .storage import (CorruptFileError, MetricsCSV, load_checkpoint, load_npz, read_json, save_checkpoint,
-                      save_npz, write_json)
+from .ppo import PPO, Agent, PPOConfig, policy_fn
+from .runloop import Schedule, train
+from .storage import (CorruptFileError, arrays_sha256, file_sha256, load_checkpoint, load_npz, read_json,
+                      save_checkpoint, save_npz, write_json)
 
 DEMO_SEED = 3_000_000
 """First env seed of the demonstration episodes (disjoint from evaluation and selection seeds)."""
+DEMO_EPISODES = 100
+"""Trajectories in D_SE (paper: 100)."""
 
 
 EXPERT_PPO = PPOConfig(hidden=128, gamma=0.98)
@@ -78,69 +78,66 @@ class ExpertConfig:
         return cls(**{**d, "ppo": PPOConfig(**d["ppo"])})
 
 
-def policy_fn(agent: Agent):
-    """The deterministic (mean-action) policy of an agent, as evaluate() expects."""
-    return lambda obs: agent.act(obs, deterministic=True)
+class ExpertTrainer:
+    """PPO on the true reward that keeps the policy scoring best on the selection targets (a trainer of
+    ``runloop.train``); ``best.pt`` in the run folder holds that policy."""
+
+    eval_columns = ("select_return",)
+
+    def __init__(self, config: ExpertConfig, directory: Path):
+        config.validate()
+        self.config, self.directory = config, directory
+        self.ppo = PPO(BatchedReacherEnv(config.ppo.num_envs, config.joints), config.ppo, config.seed,
+                       config.total_steps)
+        self.best_return, self.best_step = -np.inf, 0
+
+    @property
+    def steps(self) -> int:
+        return self.ppo.steps
+
+    env_steps = steps
+
+    def iterate(self) -> dict[str, float]:
+        rollout = self.ppo.collect()
+        stats = self.ppo.update(rollout, rollout.env_rewards)
+        return {"step": self.ppo.steps, "train_return": rollout.mean_episode_return(), **stats}
+
+    def evaluate(self) -> dict[str, float]:
+        """Score the deterministic policy on the selection targets; keep it in best.pt if it is the best yet."""
+        c = self.config
+        score = evaluate(policy_fn(self.ppo.agent), c.joints, c.select_episodes, SELECT_SEED)
+        if score.ret > self.best_return:
+            self.best_return, self.best_step = score.ret, self.ppo.steps
+            save_checkpoint(self.directory / "best.pt", {"agent": self.ppo.agent.state_dict(), "joints": c.joints,
+                                                         "hidden": c.ppo.hidden, "step": self.ppo.steps})
+        return {"select_return": score.ret}
+
+    def progress(self, row: dict[str, float]) -> dict[str, str]:
+        return {"ret": f"{row['train_return']:.2f}", "best": f"{self.best_return:.2f}",
+                "sps": f"{row['steps_per_s']:,.0f}"}
+
+    def finish(self, directory: Path) -> tuple[dict, list[str]]:
+        """The best policy scored on the held-out evaluation episodes."""
+        score = evaluate(policy_fn(load_expert(directory)), self.config.joints)
+        return ({"joints": self.config.joints, "seed": self.config.seed, "best_step": self.best_step,
+                 "select_return": self.best_return, **{f"eval_{k}": v for k, v in score.to_dict().items()}},
+                ["best.pt"])
+
+    def state_dict(self) -> dict:
+        return {"ppo": self.ppo.state_dict(), "best_return": self.best_return, "best_step": self.best_step}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.ppo.load_state_dict(state["ppo"])
+        self.best_return, self.best_step = float(state["best_return"]), int(state["best_step"])
 
 
-def train_expert(config: ExpertConfig, out: str | Path, resume: bool = True, progress: bool = True) -> dict:
-    """Train (or resume) an expert into ``out`` and return its ``final.json`` content."""
-    config.validate()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if (out / "final.json").exists():
-        return read_json(out / "final.json")
-    write_json(out / "config.json", {"kind": "expert", "config": config.to_dict(), "xdimlib": __version__,
-                                     "torch": torch.__version__})
-    envs = BatchedReacherEnv(config.ppo.num_envs, config.joints)
-    ppo = PPO(envs, config.ppo, config.seed, config.total_steps)
-    best = {"return": -np.inf, "step": 0}
-    ckpt, elapsed0 = out / "checkpoint.pt", 0.0
-    if resume and ckpt.exists():
-        state = load_checkpoint(ckpt)
-        ppo.load_state_dict(state["ppo"])
-        best = {"return": float(state["best_return"]), "step": int(state["best_step"])}
-        elapsed0 = float(state["elapsed"])
-    metrics = MetricsCSV(out / "metrics.csv", resume_step=ppo.steps if ppo.steps else None)
-    start, start_steps = time.time(), ppo.steps
-    bar = tqdm(total=config.total_steps, initial=ppo.steps, unit="step", unit_scale=True, disable=not progress,
-               desc=f"expert {config.joints} joints seed {config.seed}", mininterval=2.0)
-    next_select = (ppo.steps // config.select_every + 1) * config.select_every
-    next_ckpt = (ppo.steps // config.checkpoint_every + 1) * config.checkpoint_every
-    while ppo.steps < config.total_steps:
-        rollout = ppo.collect()
-        stats = ppo.update(rollout, rollout.env_rewards)
-        bar.update(rollout.num_transitions)
-        train_return = rollout.mean_episode_return()
-        sps = (ppo.steps - start_steps) / (time.time() - start)
-        row = {"step": ppo.steps, "train_return": train_return, "select_return": float("nan"), "steps_per_s": sps,
-               **stats}
-        if ppo.steps >= next_select or ppo.steps >= config.total_steps:
-            next_select += config.select_every
-            score = evaluate(policy_fn(ppo.agent), config.joints, config.select_episodes, SELECT_SEED)
-            row["select_return"] = score.ret
-            if score.ret > best["return"]:
-                best = {"return": score.ret, "step": ppo.steps}
-                save_checkpoint(out / "best.pt", {"agent": ppo.agent.state_dict(), "joints": config.joints,
-                                                  "hidden": config.ppo.hidden, "step": ppo.steps})
-        metrics.append(row)
-        bar.set_postfix(ret=f"{train_return:.2f}", best=f"{best['return']:.2f}", sps=f"{sps:,.0f}", refresh=False)
-        if ppo.steps >= next_ckpt:
-            next_ckpt += config.checkpoint_every
-            save_checkpoint(ckpt, {"ppo": ppo.state_dict(), "best_return": best["return"], "best_step": best["step"],
-                                   "elapsed": elapsed0 + time.time() - start})
-    bar.close()
-    agent = load_expert(out)
-    score = evaluate(policy_fn(agent), config.joints)
-    final = {"joints": config.joints, "seed": config.seed, "steps": ppo.steps, "best_step": best["step"],
-             "select_return": best["return"], "wall_time_s": elapsed0 + time.time() - start,
-             "checkpoint_sha256": file_sha256(out / "best.pt"), **{f"eval_{k}": v for k, v in score.to_dict().items()}}
-    write_json(out / "final.json", final)
-    return final
-
-
-def file_sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def train_expert(config: ExpertConfig, directory: str | Path, progress: bool = True) -> dict:
+    """Train (or resume) an expert in ``directory``; returns its final.json content."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    trainer = ExpertTrainer(config, directory)
+    return train(trainer, directory, Schedule(config.total_steps, config.select_every, config.checkpoint_every),
+                 trainer.finish, f"expert {config.joints} joints seed {config.seed}", progress)
 
 
 def load_expert(out: str | Path) -> Agent:
@@ -156,11 +153,12 @@ def load_expert(out: str | Path) -> Agent:
     return agent
 
 
-def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = 100, seed: int = DEMO_SEED) -> dict:
+def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = DEMO_EPISODES, seed: int = DEMO_SEED) -> dict:
     """Roll the expert's deterministic policy out ``episodes`` times: the paper's D_SE (100 trajectories).
 
     Writes ``demos.npz`` (obs, next_obs, actions, rewards, episode_end; each (E, T, ...)) and the
-    sidecar ``demos.json`` (joints, seed, expert checkpoint hash, mean return, version, layout).
+    sidecar ``demos.json`` (joints, seed, the arrays' sha256, expert checkpoint hash, mean return,
+    version, layout).
     """
     expert_dir, out = Path(expert_dir), Path(out)
     agent = load_expert(expert_dir)
@@ -179,9 +177,11 @@ def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = 100, see
         next_obs[t] = np.where(ends[t][:, None], info["final_obs"], o) if ends[t].any() else o
     swap = lambda a: np.ascontiguousarray(np.swapaxes(a, 0, 1))  # noqa: E731  (T, E) → (E, T)
     out.mkdir(parents=True, exist_ok=True)
-    save_npz(out / "demos.npz", obs=swap(obs), next_obs=swap(next_obs), actions=swap(actions),
-             rewards=swap(rewards), episode_end=swap(ends))
+    arrays = {"obs": swap(obs), "next_obs": swap(next_obs), "actions": swap(actions), "rewards": swap(rewards),
+              "episode_end": swap(ends)}
+    save_npz(out / "demos.npz", **arrays)
     meta = {"joints": joints, "episodes": episodes, "seed": seed, "mean_return": float(rewards.sum(0).mean()),
+            "sha256": arrays_sha256(arrays),
             "expert_checkpoint_sha256": file_sha256(expert_dir / "best.pt"), "xdimlib": __version__,
             "layout": layout.to_dict()}
     write_json(out / "demos.json", meta)
@@ -229,4 +229,6 @@ def load_demos(directory: str | Path) -> Demos:
                                    f"for the {layout.num_joints}-joint layout in {sidecar.name}")
         if arrays[key].dtype.kind == "f" and not np.all(np.isfinite(arrays[key])):
             raise CorruptFileError(f"demo file {npz}: {key} holds non-finite values")
+    if arrays_sha256({k: arrays[k] for k in expected}) != meta.get("sha256"):
+        raise CorruptFileError(f"demo file {npz} does not hold the arrays whose sha256 {sidecar.name} records")
     return Demos(**{k: arrays[k] for k in expected}, meta=meta)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+
 import numpy as np
 import torch
 from torch import nn
@@ -158,6 +160,11 @@ class Agent(nn.Module):
         x = torch.as_tensor(obs, dtype=torch.float32)
         mean = self.actor(self.normalize(x))
         return (mean if deterministic else mean + self.log_std.exp() * torch.randn_like(mean)).numpy()
+
+
+def policy_fn(agent: Agent) -> Callable[[np.ndarray], np.ndarray]:
+    """The deterministic (mean-action) policy of an agent, as ``evaluate.evaluate`` takes it."""
+    return lambda obs: agent.act(obs, deterministic=True)
 
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)

@@ -7,8 +7,11 @@ so an interrupted run never leaves a half-written checkpoint behind.
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import json
 import os
+import sys
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -77,24 +80,82 @@ def load_npz(path: str | Path) -> dict[str, np.ndarray]:
         raise CorruptFileError(f"corrupted or unsafe array file {path}: {err}") from None
 
 
+def file_sha256(path: str | Path) -> str:
+    """sha256 of a file's bytes (what final.json records of each artefact it vouches for)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 of named arrays' names, dtypes, shapes and contents (independent of how a file stores them)."""
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}:{a.dtype.str}:{a.shape};".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+def _parse_metrics(path: Path) -> tuple[list[str], list[list[str]], bool]:
+    """(header, rows, whether a partial last row was dropped). Any other damage raises CorruptFileError."""
+    text = path.read_text()
+    lines = list(csv.reader(io.StringIO(text)))
+    if not lines:
+        raise CorruptFileError(f"metrics file {path} is empty")
+    header, rows = lines[0], lines[1:]
+
+    def bad(row: list[str]) -> bool:
+        if len(row) != len(header):
+            return True
+        try:
+            [float(v) for v in row]
+        except ValueError:
+            return True
+        return False
+
+    partial = bool(rows) and (not text.endswith("\n") or bad(rows[-1]))
+    if partial:
+        rows = rows[:-1]
+    for i, row in enumerate(rows):
+        if bad(row):
+            raise CorruptFileError(f"metrics file {path}: line {i + 2} is not a row of {len(header)} numbers "
+                                   f"({','.join(row)[:60]!r})")
+    return header, rows, partial
+
+
 class MetricsCSV:
-    """Appends one row per logging step; on resume, rows past the checkpoint's step are dropped."""
+    """Appends one row per logging step.
+
+    On resume (``resume_step``: the checkpoint's step) the rows up to that step are kept: a partial
+    last row (what a crash mid-append leaves) is dropped and reported, rows past the checkpoint are
+    dropped, and a file that does not reach the checkpoint or is damaged elsewhere raises
+    CorruptFileError. Without ``resume_step`` the file starts afresh.
+    """
 
     def __init__(self, path: str | Path, resume_step: int | None = None):
         self.path = Path(path)
         self._fields: list[str] | None = None
-        if resume_step is not None and self.path.exists():
-            with open(self.path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if float(r["step"]) <= resume_step]
-            if rows:
-                self._fields = list(rows[0])
-            with open(self.path, "w", newline="") as f:
-                if rows:
-                    w = csv.DictWriter(f, self._fields)
-                    w.writeheader()
-                    w.writerows(rows)
-        elif self.path.exists():
-            self.path.unlink()
+        if resume_step is None:
+            self.path.unlink(missing_ok=True)
+            return
+        if not self.path.exists():
+            raise CorruptFileError(f"metrics file {self.path} is missing, but the checkpoint is at step {resume_step}")
+        header, rows, partial = _parse_metrics(self.path)
+        if partial:
+            print(f"xdimlib: dropped a partial last row of {self.path} (an interrupted write)", file=sys.stderr)
+        rows = [r for r in rows if float(r[header.index("step")]) <= resume_step]
+        last = float(rows[-1][header.index("step")]) if rows else 0.0
+        if last != resume_step:
+            raise CorruptFileError(f"metrics file {self.path} ends at step {last:g}, but the checkpoint is at step "
+                                   f"{resume_step}")
+        self._fields = header
+        with open(self.path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows(rows)
 
     def append(self, row: dict[str, float]) -> None:
         new = self._fields is None
@@ -108,8 +169,11 @@ class MetricsCSV:
 
 
 def read_metrics(path: str | Path) -> list[dict[str, float]]:
+    """The rows of a metrics file as floats; a damaged file (a partial row included) raises CorruptFileError."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"missing metrics file: {path}")
-    with open(path, newline="") as f:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    header, rows, partial = _parse_metrics(path)
+    if partial:
+        raise CorruptFileError(f"metrics file {path} ends in a partial row")
+    return [dict(zip(header, map(float, r))) for r in rows]

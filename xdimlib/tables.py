@@ -14,19 +14,12 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
+from .methods import method_label
 
 # Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
 _T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
          2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
          2.045, 2.042]
-
-METHOD_NAMES = {
-    "gail+cca": "GAIL+CCA", "airl+cca": "AIRL+CCA", "airl+ae": "AE [Gupta+] (AIRL)",
-    "gail+ae": "AE [Gupta+] (GAIL)", "gail+shaping": "GAIL+StateShaping", "airl+shaping": "AIRL+StateShaping",
-    "gail+shaping+dann": "GAIL+StateShaping+DANN", "gail+shaping+mmd": "GAIL+StateShaping+MMD",
-    "airl+shaping+dann": "AIRL+StateShaping+DANN", "airl+shaping+mmd": "AIRL+StateShaping+MMD",
-    "gail+common": "GAIL+common dims (beyond paper)", "airl+common": "AIRL+common dims (beyond paper)",
-}
 
 PAPER_TABLE1 = {  # method: (cumulative reward, imitation rate %)
     "expert": (-4.29, 100.0), "random": (-43.8, 0.0), "gail+cca": (-29.20, 37.0), "airl+cca": (-22.46, 54.0),
@@ -148,7 +141,7 @@ def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper
 
 def table1_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
     """Baselines, then one row per (method, action prior), 3 → 2 joints."""
-    return baseline_rows(refs, 2) + _rows(df, ["method", "action_prior"], lambda r: METHOD_NAMES[r["method"]],
+    return baseline_rows(refs, 2) + _rows(df, ["method", "action_prior"], lambda r: method_label(r["method"]),
                                           lambda r: r["method"])
 
 
@@ -191,7 +184,7 @@ def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -
     Only AIRL+StateShaping rows carry the paper's figure (its Table IV has no other method)."""
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
     return rows + _rows(df, ["method", "expert_joints", "agent_joints", "action_prior"],
-                        lambda r: f"{METHOD_NAMES[r['method']]}, {r['expert_joints']} → {r['agent_joints']} joints",
+                        lambda r: f"{method_label(r['method'])}, {r['expert_joints']} → {r['agent_joints']} joints",
                         lambda r: (r["expert_joints"], r["agent_joints"]) if r["method"] == "airl+shaping" else None)
 
 

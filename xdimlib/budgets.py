@@ -1,0 +1,70 @@
+"""Budget presets, and where results and figures go.
+
+The one place budgets are defined for every entry point (notebooks, ``xdim``, ``run_all.sh``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+    """Env steps per run at one budget preset."""
+
+    name: str
+    expert_steps: dict[int, int]
+    """PPO expert steps by number of joints."""
+    gail_steps: int
+    """Imitation env steps per agent for GAIL methods."""
+    airl_steps: int
+    """Imitation env steps per agent for AIRL methods."""
+    seeds: int
+    """Seeds per table row."""
+
+
+BUDGETS = {
+    "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1),
+    "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
+                      1_000_000, 1_000_000, 3),
+    "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
+                    70_000_000, 120_000_000, 3),
+}
+"""quick: a smoke test of the whole pipeline; default: where the learning curves have flattened on a
+2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps."""
+
+
+def get_budget(name: str) -> Budget:
+    if name not in BUDGETS:
+        raise ValueError(f"budget must be one of {sorted(BUDGETS)}, got {name!r}")
+    return BUDGETS[name]
+
+
+def seeds_for(budget: str, seeds: int | None) -> int:
+    """The notebook's seed count, or the budget's default."""
+    n = get_budget(budget).seeds if seeds is None else seeds
+    if not isinstance(n, int) or n < 1:
+        raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    return n
+
+
+def project_root() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
+def default_results_dir() -> Path:
+    """``$XDIM_RESULTS`` or ``results/`` beside the notebooks (the repository root)."""
+    return Path(os.environ.get("XDIM_RESULTS", project_root() / "results"))
+
+
+def results_dir(results: str | Path | None = None) -> Path:
+    """``results``, or the default results folder when None."""
+    return default_results_dir() if results is None else Path(results)
+
+
+def figures_dir(budget: str) -> Path:
+    """``figures/quick`` for the smoke budget (ignored by git), ``figures/`` for default and paper."""
+    get_budget(budget)
+    return project_root() / "figures" / ("quick" if budget == "quick" else "")

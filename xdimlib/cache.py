@@ -1,0 +1,144 @@
+"""The run cache: one folder per run, keyed by everything that changes its result, locked and verified.
+
+A run lives in ``results/<kind>/<name>-<key>/``, where the key hashes the run's spec (its full
+config, the identities of its inputs, the evaluation settings) together with RESULTS_SCHEMA. A
+finished run (``final.json`` present) is reused only after it is verified: final.json must hold
+every expected field with the right type and the sha256 of every artefact it vouches for must
+match the file. A run that fails verification, or whose checkpoint or metrics are damaged, is
+moved aside to ``<folder>.corrupt-N`` (never deleted), the message says where, and it is redone.
+
+A lock per run folder (``<folder>.lock``, a ``filelock.FileLock``: ``flock`` on one machine, and
+on Linux NFS mounts, where ``flock`` is carried by NFS byte-range locks) makes a second process
+with the same run wait for the first and reuse its result, or stop at once when told not to wait.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import filelock
+import torch
+
+from . import __version__
+from .storage import CorruptFileError, file_sha256, read_json, write_json
+
+RESULTS_SCHEMA = 2
+"""Part of every run's key. Bump it in the same commit as any code change that changes the result of
+a run with an unchanged config (a new random stream, a fixed loss, another evaluation, a new field in
+final.json): every cached run of an older schema is then redone, never reused."""
+
+Fields = dict[str, type | tuple[type, ...]]
+"""Expected final.json fields and their JSON types."""
+NUMBER = (int, float)
+
+
+class RunLockedError(RuntimeError):
+    """Another process holds the run's lock and the caller asked not to wait."""
+
+
+def run_key(spec: dict) -> str:
+    """A short stable hash of a run's spec and RESULTS_SCHEMA."""
+    text = json.dumps({"spec": spec, "schema": RESULTS_SCHEMA}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:10]
+
+
+def run_dir(results: str | Path, kind: str, name: str, spec: dict) -> Path:
+    """``results/<kind>/<name>-<key>``: deterministic, readable, resumable."""
+    return Path(results) / kind / f"{name}-{run_key(spec)}"
+
+
+@contextmanager
+def run_lock(directory: Path, wait: bool = True) -> Iterator[None]:
+    """Hold the run folder's lock; without ``wait`` a held lock raises RunLockedError at once."""
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    lock = filelock.FileLock(directory.with_name(directory.name + ".lock"))
+    try:
+        lock.acquire(timeout=-1 if wait else 0)
+    except filelock.Timeout:
+        raise RunLockedError(f"run {directory} is being trained by another process (lock {lock.lock_file}); "
+                             "wait for it, or run again without --no-wait") from None
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def move_aside(directory: Path, why: str) -> Path:
+    """Rename a damaged run folder to ``<folder>.corrupt-N`` (the first free N) and say so."""
+    n = 1
+    while (aside := directory.with_name(f"{directory.name}.corrupt-{n}")).exists():
+        n += 1
+    directory.rename(aside)
+    print(f"xdimlib: {why}; moved {directory} aside to {aside}; redoing the run", file=sys.stderr)
+    return aside
+
+
+def check_final(directory: Path, final: object, fields: Fields) -> dict:
+    """final.json's content if it has every field of ``fields`` with its type and its artefacts match."""
+    path = directory / "final.json"
+    if not isinstance(final, dict):
+        raise CorruptFileError(f"{path} holds a {type(final).__name__}, not an object")
+    for key, kind in {**fields, "artefacts": dict}.items():
+        if key not in final:
+            raise CorruptFileError(f"{path} lacks the field {key!r}")
+        value, kinds = final[key], kind if isinstance(kind, tuple) else (kind,)
+        if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+            raise CorruptFileError(f"{path}: field {key!r} is {value!r}, not of type {kind}")
+    for name, digest in final["artefacts"].items():
+        artefact = directory / name
+        if not artefact.exists():
+            raise CorruptFileError(f"{artefact}, which {path.name} vouches for, is missing")
+        if file_sha256(artefact) != digest:
+            raise CorruptFileError(f"{artefact} does not match the sha256 recorded in {path.name}")
+    return final
+
+
+def verified(directory: Path, fields: Fields, check: Callable[[dict], None] | None = None) -> dict | None:
+    """The verified final.json of a finished run; None if it has not finished or was damaged (then moved aside).
+
+    ``check`` raises CorruptFileError where a valid final.json no longer fits its inputs.
+    """
+    path = directory / "final.json"
+    if not path.exists():
+        return None
+    try:
+        final = check_final(directory, read_json(path), fields)
+        if check is not None:
+            check(final)
+        return final
+    except CorruptFileError as err:
+        move_aside(directory, str(err))
+        return None
+
+
+def cached_run(directory: Path, spec: dict, train: Callable[[Path], dict], fields: Fields,
+               check: Callable[[dict], None] | None = None, wait: bool = True, resume: bool = True) -> tuple[dict, bool]:
+    """Reuse the run in ``directory`` or train it (under its lock): (final.json content, whether reused).
+
+    ``train(directory)`` resumes from the folder's checkpoint if there is one; a damaged checkpoint
+    or metrics file moves the folder aside and trains afresh. ``resume=False`` moves an unfinished
+    folder aside before training.
+    """
+    with run_lock(directory, wait):
+        final = verified(directory, fields, check)
+        if final is not None:
+            return final, True
+        if not resume and directory.exists():
+            move_aside(directory, "asked not to resume")
+
+        def start() -> Path:
+            directory.mkdir(parents=True, exist_ok=True)
+            write_json(directory / "config.json", {**spec, "schema": RESULTS_SCHEMA, "xdimlib": __version__,
+                                                   "torch": torch.__version__})
+            return directory
+
+        try:
+            return train(start()), False
+        except CorruptFileError as err:
+            move_aside(directory, str(err))
+        return train(start()), False

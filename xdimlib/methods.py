@@ -1,0 +1,481 @@
+"""Method components (paper sections III–V, Fig. 3) and the registry that names them.
+
+A method is a **head** (the imitation algorithm), a **feature extractor** and an optional
+**aligner**, written ``head+extractor[+aligner]``, e.g. ``airl+shaping+dann``:
+
+* heads: ``gail`` (eq. (1), state-only: logit = g(z_{t+1})) and ``airl`` (eq. (3)–(4): logit
+  = r_φ(z_t) + γ V_ψ(z_{t+1}) − V_ψ(z_t) − log π(a|s));
+* extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
+  SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
+  only the joint-independent dims), ``cca`` and ``ae`` (separate extractors for the L- and
+  M-joint bodies, fitted on time-aligned SA/TA pairs);
+* aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
+
+The agents are named ``"se"`` (the source expert's demonstrations), ``"sa"`` (the source agent,
+L joints) and ``"ta"`` (the target agent, M ≤ L joints). Logits are "expert is one": D = σ(logit).
+
+Adding a method costs one class and one registry line: subclass :class:`FeatureExtractor`,
+:class:`Head` or :class:`Aligner`, then add it to ``EXTRACTORS``, ``HEADS`` or ``ALIGNERS``
+(the README's "Adding a method" section has a worked example).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Callable, ClassVar, Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .envs import StateLayout
+from .ppo import Rollout
+from .shaping import Array, StateShaper
+
+if TYPE_CHECKING:
+    from .ail import AILConfig
+
+AgentName = Literal["se", "sa", "ta"]
+Features = Callable[[torch.Tensor], torch.Tensor]
+"""A batch of one agent's (prepared) states to their features."""
+
+
+# --- pure pieces ---------------------------------------------------------------------------------
+
+
+class GradReverse(torch.autograd.Function):
+    """Eq. (10)–(11): R(x) = x forward, dR/dx = −I backward (scaled by λ)."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, weight: float) -> torch.Tensor:
+        ctx.weight = weight
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        return -ctx.weight * grad, None
+
+
+def grad_reverse(x: torch.Tensor, weight: float = 1.0) -> torch.Tensor:
+    return GradReverse.apply(x, weight)
+
+
+def mmd2(x: torch.Tensor, y: torch.Tensor, width: float = 1.0) -> torch.Tensor:
+    """Biased MMD² between samples x (n, d) and y (m, d) with a Gaussian kernel exp(−‖·‖²/(2 width²))."""
+    def k(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        return torch.exp(-torch.cdist(a, b).pow(2) / (2 * width**2))
+    return k(x, x).mean() + k(y, y).mean() - 2 * k(x, y).mean()
+
+
+def cca(x: np.ndarray, y: np.ndarray, k: int, reg: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Canonical correlation analysis: projections Wx (dx, k), Wy (dy, k) and the k correlations.
+
+    Maximises corr(x Wx, y Wy) direction by direction on centred data, with ``reg`` added to the
+    covariances (so constant dims, like the reacher's z, do no harm).
+    """
+    x, y = x - x.mean(0), y - y.mean(0)
+    n = x.shape[0]
+    cxx = x.T @ x / n + reg * np.eye(x.shape[1])
+    cyy = y.T @ y / n + reg * np.eye(y.shape[1])
+    cxy = x.T @ y / n
+
+    def inv_sqrt(c: np.ndarray) -> np.ndarray:
+        w, v = np.linalg.eigh(c)
+        return v @ np.diag(w ** -0.5) @ v.T
+
+    ix, iy = inv_sqrt(cxx), inv_sqrt(cyy)
+    u, s, vt = np.linalg.svd(ix @ cxy @ iy)
+    return ix @ u[:, :k], iy @ vt.T[:, :k], s[:k]
+
+
+def airl_logit(r_t: torch.Tensor, v_t: torch.Tensor, v_next: torch.Tensor, log_pi: torch.Tensor,
+               gamma: float) -> torch.Tensor:
+    """Eq. (3)–(4): D = exp(f) / (exp(f) + π(a|s)) ⇔ logit(D) = f − log π, f = r + γ V(s') − V(s)."""
+    return r_t + gamma * v_next - v_t - log_pi
+
+
+def mlp(inp: int, hidden: int, out: int) -> nn.Sequential:
+    """Two FC layers of ``hidden`` with ReLU (paper), then a linear output (none if out == 0)."""
+    layers: list[nn.Module] = [nn.Linear(inp, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
+    return nn.Sequential(*layers, nn.Linear(hidden, out)) if out else nn.Sequential(*layers)
+
+
+class Normalizer(nn.Module):
+    """Fixed per-dim standardisation by the statistics of a reference batch (std floored at 0.01)."""
+
+    def __init__(self, dim: int, data: np.ndarray | None = None):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+        self.register_buffer("fitted", torch.tensor(False))
+        if data is not None:
+            self.fit(data)
+
+    def fit(self, data: np.ndarray) -> None:
+        flat = torch.as_tensor(data.reshape(-1, data.shape[-1]), dtype=torch.float32)
+        self.mean.copy_(flat.mean(0))
+        self.std.copy_(flat.std(0).clamp_min(1e-2))
+        self.fitted.fill_(True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / self.std
+
+
+def flat_states(a: np.ndarray) -> np.ndarray:
+    """(T, K, D) rollout states as (T·K, D)."""
+    return a.reshape(-1, a.shape[-1])
+
+
+# --- feature extractors ----------------------------------------------------------------------------
+
+
+class FeatureExtractor(nn.Module):
+    """Maps a batch of one agent's states to features z; subclasses set the class attributes.
+
+    The trainer calls :meth:`prepare` once per rollout (raw states to what :meth:`features`
+    takes), :meth:`fit` once per iteration on the time-aligned SA/TA rollouts, and the
+    discriminator calls :meth:`features`. Parameters are trained by the discriminator's loss
+    unless ``trained_by_discriminator`` is False (then :meth:`fit` trains them).
+    """
+
+    name: ClassVar[str]
+    """The method-string token."""
+    label: ClassVar[str]
+    """The tables' name; ``{head}`` stands for the head's label."""
+    paper: ClassVar[bool] = True
+    """Whether the paper has it (tables label the others 'beyond paper')."""
+    shared: ClassVar[bool] = False
+    """One network for every agent's features (what attention and the aligners need)."""
+    paired: ClassVar[bool] = False
+    """:meth:`fit` needs time-aligned SA/TA pairs (several parallel envs)."""
+    trained_by_discriminator: ClassVar[bool] = True
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__()
+        self.config = config
+        self.expert_layout, self.agent_layout = StateLayout(config.expert_joints), StateLayout(config.agent_joints)
+        self.out_dim = 0
+
+    def layout(self, agent: AgentName) -> StateLayout:
+        """The state layout of an agent's body: L joints for SE and SA, M for TA."""
+        return self.agent_layout if agent == "ta" else self.expert_layout
+
+    def prepare(self, obs: np.ndarray, agent: AgentName, episode: np.ndarray | None = None) -> torch.Tensor:
+        """An agent's raw states as :meth:`features` takes them (``episode``: their episode ids)."""
+        return torch.as_tensor(obs)
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        raise NotImplementedError
+
+    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        """Fit on one iteration's time-aligned rollouts: SA and TA env k at step t share the target."""
+        return {}
+
+    def input_names(self) -> list[str]:
+        """The names of the dims the extractor reads (the attention vector's dims)."""
+        return self.expert_layout.names
+
+    def attention_weights(self) -> np.ndarray | None:
+        """softmax(b) of eq. (16)–(17), or None when attention is off."""
+        return None
+
+
+class SharedExtractor(FeatureExtractor):
+    """One f_η (two FC layers, ReLU) on standardised inputs, optionally weighted by the attention vector
+    (eq. (16)–(17): f_η sees softmax(b) ⊙ s). Subclasses choose the input dims of each agent."""
+
+    shared = True
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        dim = len(self.input_names())
+        self.norm = Normalizer(dim, self.select(flat_states(demos_obs), "se"))
+        self.attention = nn.Parameter(torch.zeros(dim)) if config.attention else None
+        self.f_eta = mlp(dim, config.disc.hidden, 0)
+        self.out_dim = config.disc.hidden
+
+    def select(self, x: Array, agent: AgentName) -> Array:
+        """The dims of an agent's prepared states (numpy or torch) that f_η reads."""
+        raise NotImplementedError
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        x = self.norm(self.select(x, agent))
+        if self.attention is not None:
+            x = torch.softmax(self.attention, 0) * x
+        return self.f_eta(x)
+
+    def attention_weights(self) -> np.ndarray | None:
+        return None if self.attention is None else torch.softmax(self.attention.detach(), 0).numpy()
+
+
+class Shaping(SharedExtractor):
+    """State shaping (eq. (8), (14)): TA's states get the L-joint layout, then one f_η serves every agent."""
+
+    name, label = "shaping", "{head}+StateShaping"
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        self.shaper = StateShaper(config.expert_joints, config.agent_joints, config.insert_slot,
+                                  config.insert_value, config.seed)
+
+    def select(self, x: Array, agent: AgentName) -> Array:
+        return x  # every dim of the L-joint layout
+
+    def prepare(self, obs: np.ndarray, agent: AgentName, episode: np.ndarray | None = None) -> torch.Tensor:
+        return torch.as_tensor(self.shaper(obs, episode) if agent == "ta" else obs).float()
+
+    def get_extra_state(self) -> str:
+        return self.shaper.rng_state()
+
+    def set_extra_state(self, state: str) -> None:
+        self.shaper.set_rng_state(state)
+
+
+class Common(SharedExtractor):
+    """Beyond the paper: f_η sees only the joint-independent dims (fingertip and target), wherever each
+    body's layout puts them; nothing is inserted."""
+
+    name, label, paper = "common", "{head}+common dims", False
+
+    def select(self, x: Array, agent: AgentName) -> Array:
+        return x[..., self.layout(agent).common]
+
+    def input_names(self) -> list[str]:
+        return list(StateLayout.COMMON)
+
+
+class CCA(FeatureExtractor):
+    """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
+    time-aligned next states, refitted every iteration (ridge ``disc.cca_reg``)."""
+
+    name, label, paired = "cca", "{head}+CCA", True
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        L, M = self.expert_layout, self.agent_layout
+        self.norm_sa, self.norm_ta = Normalizer(L.dim, flat_states(demos_obs)), Normalizer(M.dim)
+        self.out_dim = M.dim if M.num_joints < L.num_joints else L.dim
+        self.register_buffer("w_sa", torch.zeros(L.dim, self.out_dim))
+        self.register_buffer("w_ta", torch.zeros(M.dim, self.out_dim))
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        return self.norm_ta(x) @ self.w_ta if agent == "ta" else self.norm_sa(x) @ self.w_sa
+
+    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        """Refit the projections on this iteration's pairs; reports the mean canonical correlation."""
+        if not self.norm_ta.fitted:  # TA's standardisation: its first rollout
+            self.norm_ta.fit(ta.obs)
+        xs = self.norm_sa(torch.as_tensor(flat_states(sa.next_obs))).numpy().astype(np.float64)
+        xt = self.norm_ta(torch.as_tensor(flat_states(ta.next_obs))).numpy().astype(np.float64)
+        w_sa, w_ta, corr = cca(xs, xt, self.out_dim, self.config.disc.cca_reg)
+        self.w_sa.copy_(torch.as_tensor(w_sa, dtype=torch.float32))
+        self.w_ta.copy_(torch.as_tensor(w_ta, dtype=torch.float32))
+        return {"cca_corr": float(corr.mean())}
+
+
+class Autoencoders(FeatureExtractor):
+    """Gupta et al.: an autoencoder per body, trained on time-aligned pairs by both reconstruction errors
+    + ‖z_SA − z_TA‖²; the discriminator sees the encoders' detached codes."""
+
+    name, label, paired, trained_by_discriminator = "ae", "AE [Gupta+] ({head})", True, False
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        L, M, h = self.expert_layout, self.agent_layout, config.disc.hidden
+        self.norm_sa, self.norm_ta = Normalizer(L.dim, flat_states(demos_obs)), Normalizer(M.dim)
+        self.enc_sa, self.dec_sa = mlp(L.dim, h, h), mlp(h, h, L.dim)
+        self.enc_ta, self.dec_ta = mlp(M.dim, h, h), mlp(h, h, M.dim)
+        self.out_dim = h
+        self.optimizer = torch.optim.Adam(self.parameters(), lr=config.disc.learning_rate)
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        z = self.enc_ta(self.norm_ta(x)) if agent == "ta" else self.enc_sa(self.norm_sa(x))
+        return z.detach()
+
+    def loss(self, s_sa: torch.Tensor, s_ta: torch.Tensor) -> torch.Tensor:
+        """Both reconstruction errors + ‖z_SA − z_TA‖² on time-aligned pairs."""
+        xs, xt = self.norm_sa(s_sa), self.norm_ta(s_ta)
+        zs, zt = self.enc_sa(xs), self.enc_ta(xt)
+        return ((self.dec_sa(zs) - xs).pow(2).sum(-1) + (self.dec_ta(zt) - xt).pow(2).sum(-1)
+                + (zs - zt).pow(2).sum(-1)).mean()
+
+    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        if not self.norm_ta.fitted:
+            self.norm_ta.fit(ta.obs)
+        c = self.config.disc
+        x_sa, x_ta = torch.as_tensor(flat_states(sa.next_obs)), torch.as_tensor(flat_states(ta.next_obs))
+        b = min(c.batch_size, x_sa.shape[0])
+        for _ in range(c.ae_steps):
+            i = torch.randint(x_sa.shape[0], (b,), generator=generator)
+            loss = self.loss(x_sa[i], x_ta[i])
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+        return {"ae_loss": loss.item()}
+
+    def get_extra_state(self) -> dict:
+        return self.optimizer.state_dict()
+
+    def set_extra_state(self, state: dict) -> None:
+        self.optimizer.load_state_dict(state)
+
+
+# --- heads -------------------------------------------------------------------------------------------
+
+
+class Head(nn.Module):
+    """The imitation algorithm on features: D's logits, and TA's reward."""
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+    paper: ClassVar[bool] = True
+    uses_log_pi: ClassVar[bool] = False
+    """Whether the logits need log π(a|s) of the policy that produced the samples."""
+
+    def __init__(self, feat_dim: int, config: AILConfig):
+        super().__init__()
+        self.config = config
+
+    def logits(self, features: Features, x: torch.Tensor, x_next: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def ta_reward(self, features: Features, x: torch.Tensor, x_next: torch.Tensor) -> torch.Tensor:
+        """TA's reward (paper section V): −log(1 − D) = softplus(logit) unless the head says otherwise."""
+        return F.softplus(self.logits(features, x, x_next, torch.zeros(x.shape[0])))
+
+
+class Gail(Head):
+    """Eq. (1), state-only: logit = g(z_{t+1}), the features of the state the action reached."""
+
+    name, label = "gail", "GAIL"
+
+    def __init__(self, feat_dim: int, config: AILConfig):
+        super().__init__(feat_dim, config)
+        self.g = mlp(feat_dim, config.disc.hidden, 1)
+
+    def logits(self, features: Features, x: torch.Tensor, x_next: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+        return self.g(features(x_next)).squeeze(-1)
+
+
+class Airl(Head):
+    """Eq. (3)–(4): logit = r_φ(z_t) + γ V_ψ(z_{t+1}) − V_ψ(z_t) − log π(a|s); TA is rewarded with r_φ(z_{t+1})."""
+
+    name, label, uses_log_pi = "airl", "AIRL", True
+
+    def __init__(self, feat_dim: int, config: AILConfig):
+        super().__init__(feat_dim, config)
+        self.r_phi, self.v_psi = mlp(feat_dim, config.disc.hidden, 1), mlp(feat_dim, config.disc.hidden, 1)
+
+    def logits(self, features: Features, x: torch.Tensor, x_next: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+        z_next = features(x_next)
+        z = features(x)
+        return airl_logit(self.r_phi(z).squeeze(-1), self.v_psi(z).squeeze(-1), self.v_psi(z_next).squeeze(-1),
+                          log_pi, self.config.ppo.gamma)
+
+    def ta_reward(self, features: Features, x: torch.Tensor, x_next: torch.Tensor) -> torch.Tensor:
+        return self.r_phi(features(x_next)).squeeze(-1)
+
+
+# --- aligners ------------------------------------------------------------------------------------------
+
+
+class Aligner(nn.Module):
+    """A term added to the discriminator's loss that pulls SA's and TA's features together."""
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+    paper: ClassVar[bool] = True
+    stats: ClassVar[tuple[str, ...]]
+    """The metrics columns :meth:`loss` reports."""
+
+    def __init__(self, feat_dim: int, config: AILConfig):
+        super().__init__()
+        self.config = config
+
+    def loss(self, z_sa: torch.Tensor, z_ta: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        raise NotImplementedError
+
+
+class Dann(Aligner):
+    """Eq. (9)–(11): a domain classifier (SA is domain 0, TA domain 1) behind the gradient reversal layer."""
+
+    name, label, stats = "dann", "DANN", ("domain_loss",)
+
+    def __init__(self, feat_dim: int, config: AILConfig):
+        super().__init__(feat_dim, config)
+        self.domain = mlp(feat_dim, config.disc.hidden, 1)
+
+    def loss(self, z_sa: torch.Tensor, z_ta: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        w = self.config.disc.dann_weight
+        d_sa = self.domain(grad_reverse(z_sa, w)).squeeze(-1)
+        d_ta = self.domain(grad_reverse(z_ta, w)).squeeze(-1)
+        domain = (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa))
+                  + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta)))
+        return domain, {"domain_loss": domain.item()}
+
+
+class Mmd(Aligner):
+    """MMD² (Gaussian kernel of width ``disc.mmd_width``) between SA's and TA's features, weighted."""
+
+    name, label, stats = "mmd", "MMD", ("mmd",)
+
+    def loss(self, z_sa: torch.Tensor, z_ta: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        m = mmd2(z_sa, z_ta, self.config.disc.mmd_width)
+        return self.config.disc.mmd_weight * m, {"mmd": m.item()}
+
+
+# --- the registry --------------------------------------------------------------------------------------
+
+HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl}
+EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
+                                                  "common": Common}
+ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """The components a method string names."""
+
+    head: type[Head]
+    extractor: type[FeatureExtractor]
+    aligner: type[Aligner] | None = None
+
+    @property
+    def name(self) -> str:
+        return "+".join(c.name for c in (self.head, self.extractor, self.aligner) if c is not None)
+
+    @property
+    def paper(self) -> bool:
+        return all(c.paper for c in (self.head, self.extractor, self.aligner) if c is not None)
+
+    @property
+    def label(self) -> str:
+        """The tables' name, e.g. 'AIRL+StateShaping+DANN', 'GAIL+common dims (beyond paper)'."""
+        text = self.extractor.label.format(head=self.head.label)
+        if self.aligner is not None:
+            text += f"+{self.aligner.label}"
+        return text if self.paper else f"{text} (beyond paper)"
+
+
+def method_names() -> list[str]:
+    """Every method the registry can build (aligners go with shared extractors only)."""
+    names = [f"{h}+{e}" for h in HEADS for e in EXTRACTORS]
+    return names + [f"{h}+{e}+{a}" for h in HEADS for e, cls in EXTRACTORS.items() if cls.shared for a in ALIGNERS]
+
+
+def parse_method(text: str) -> Method:
+    """'airl+shaping+dann' → Method(Airl, Shaping, Dann); a bad string gets the list of known methods."""
+    parts = text.split("+") if isinstance(text, str) else []
+    if (len(parts) in (2, 3) and parts[0] in HEADS and parts[1] in EXTRACTORS
+            and (len(parts) == 2 or (parts[2] in ALIGNERS and EXTRACTORS[parts[1]].shared))):
+        return Method(HEADS[parts[0]], EXTRACTORS[parts[1]], ALIGNERS[parts[2]] if len(parts) == 3 else None)
+    raise ValueError(f"unknown method {text!r}; known methods: {', '.join(method_names())}")
+
+
+def method_label(text: str) -> str:
+    """The tables' name of a method string (the string itself if the registry no longer knows it)."""
+    try:
+        return parse_method(text).label
+    except ValueError:
+        return text

@@ -1,0 +1,205 @@
+"""Runs through the cache: experts and their demonstrations, then imitation runs on resolved inputs.
+
+Getting an imitation run's inputs (:func:`imitation_inputs`: the source expert's demonstrations
+D_SE and the target body's reference scores, training experts where missing) is a step before the
+run; :func:`run_imitation` trains on them and never trains an expert itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from .ail import AILConfig, AILTrainer
+from .budgets import get_budget, results_dir
+from .cache import NUMBER, Fields, cached_run, move_aside, run_dir, run_lock, verified
+from .envs import check_num_joints
+from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, evaluate, imitation_ratio
+from .experts import DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, make_demos, train_expert
+from .ppo import policy_fn
+from .runloop import Schedule, train
+from .storage import CorruptFileError, read_json, read_metrics, save_checkpoint
+
+EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
+"""The evaluation settings every run's score depends on (part of every run's key)."""
+
+EXPERT_FIELDS: Fields = {"joints": int, "seed": int, "steps": int, "best_step": int, "select_return": NUMBER,
+                         "wall_time_s": NUMBER, "eval_ret": NUMBER, "eval_final_distance": NUMBER,
+                         "eval_success_rate": NUMBER, "eval_ret_ctrl": NUMBER}
+IMITATION_FIELDS: Fields = {"method": str, "expert_joints": int, "agent_joints": int,
+                            "insert_slot": (int, str, list), "insert_value": (int, float, str), "attention": bool,
+                            "action_prior": NUMBER, "negatives": str, "seed": int, "budget": str, "steps": int,
+                            "wall_time_s": NUMBER, "ta_ret": NUMBER, "ta_final_distance": NUMBER,
+                            "ta_success_rate": NUMBER, "sa_ret": NUMBER, "ratio_random": NUMBER,
+                            "ratio_zero": NUMBER, "ref_expert": NUMBER, "ref_random": NUMBER, "ref_zero": NUMBER,
+                            "demos_sha256": str}
+
+
+# --- experts and demonstrations ---------------------------------------------------------------------
+
+
+def expert_config(joints: int, seed: int = 0, budget: str = "default") -> ExpertConfig:
+    joints = check_num_joints(joints, "joints")  # also turns numpy integers into int
+    return ExpertConfig(joints=joints, seed=int(seed), total_steps=get_budget(budget).expert_steps[joints])
+
+
+def expert_spec(config: ExpertConfig) -> dict:
+    return {"kind": "expert", "expert": config.to_dict(), "evaluation": EVALUATION}
+
+
+def expert_dir(config: ExpertConfig, results: str | Path | None = None) -> Path:
+    return run_dir(results_dir(results), "experts", f"expert-j{config.joints}-s{config.seed}", expert_spec(config))
+
+
+def get_expert(config: ExpertConfig, results: str | Path | None = None, progress: bool = True,
+               wait: bool = True) -> tuple[Path, dict]:
+    """The cached expert for ``config`` (trained, or resumed, if needed): its folder and final.json."""
+    config.validate()
+    directory = expert_dir(config, results)
+    final, _ = cached_run(directory, expert_spec(config), lambda d: train_expert(config, d, progress),
+                          EXPERT_FIELDS, wait=wait)
+    return directory, final
+
+
+def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes: int = DEMO_EPISODES,
+              progress: bool = True, wait: bool = True) -> Path:
+    """The cached demonstrations (D_SE) of the expert for ``config``; made if missing, remade if damaged."""
+    directory, _ = get_expert(config, results, progress, wait)
+    demos = directory / f"demos-{episodes}"
+    with run_lock(directory, wait):
+        try:
+            load_demos(demos)
+        except FileNotFoundError:
+            make_demos(directory, demos, episodes)
+        except CorruptFileError as err:
+            move_aside(demos, str(err))
+            make_demos(directory, demos, episodes)
+    return demos
+
+
+def reference_scores(joints: int, budget: str, results: str | Path | None = None) -> dict[str, float]:
+    """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
+    _, final = get_expert(expert_config(joints, 0, budget), results, progress=False)
+    base = baselines(joints)
+    return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
+            "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
+            "zero_final_distance": base["zero"].final_distance}
+
+
+# --- imitation runs -------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ImitationInputs:
+    """What an imitation run needs besides its config: D_SE and the target body's reference scores."""
+
+    budget: str
+    """The budget preset of the experts these come from."""
+    demos: Demos
+    refs: dict[str, float]
+
+
+def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None = None,
+                     progress: bool = True) -> ImitationInputs:
+    """Get (training where missing) the source expert's demonstrations and the target body's references."""
+    demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress))
+    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results))
+
+
+def imitation_spec(config: AILConfig, budget: str) -> dict:
+    """The full identity of an imitation run: its config, the experts its inputs come from, the evaluation."""
+    return {"kind": "imitation", "ail": config.to_dict(),
+            "demos": {"expert": expert_spec(expert_config(config.expert_joints, 0, budget)),
+                      "episodes": DEMO_EPISODES, "seed": DEMO_SEED},
+            "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
+
+
+def imitation_dir(config: AILConfig, budget: str, results: str | Path | None = None) -> Path:
+    name = f"{config.method}-j{config.expert_joints}to{config.agent_joints}-s{config.seed}"
+    return run_dir(results_dir(results), "imitation", name, imitation_spec(config, budget))
+
+
+def safe_ratio(r_method: float, r_expert: float, r_baseline: float) -> float:
+    """Eq. (15), or NaN (with a warning) where the expert does not beat the baseline (e.g. quick-budget experts)."""
+    try:
+        return imitation_ratio(r_method, r_expert, r_baseline)
+    except ValueError as err:
+        print(f"xdimlib: {err}: ratio undefined (NaN)", file=sys.stderr)
+        return float("nan")
+
+
+def _demos_match(sha256: str):
+    """A final.json check: the run was trained on the demonstrations whose arrays have this sha256."""
+    def check(final: dict) -> None:
+        if final["demos_sha256"] != sha256:
+            raise CorruptFileError("the demonstrations changed since this run was trained")
+    return check
+
+
+def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Path | None = None,
+                  progress: bool = True, wait: bool = True, resume: bool = True) -> dict:
+    """Train (or resume, or reuse) one imitation run on resolved inputs; returns its final.json content."""
+    config.validate()
+    directory = imitation_dir(config, inputs.budget, results)
+    refs, demos = inputs.refs, inputs.demos
+
+    def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
+        ta = evaluate(policy_fn(trainer.ta.agent), config.agent_joints)
+        sa = evaluate(policy_fn(trainer.sa.agent), config.expert_joints)
+        save_checkpoint(directory / "final.pt", {"trainer": trainer.state_dict()})
+        c = config.to_dict()
+        return ({**{k: c[k] for k in ("method", "expert_joints", "agent_joints", "insert_slot", "insert_value",
+                                      "attention", "action_prior", "negatives", "seed")},
+                 "budget": inputs.budget, **{f"ta_{k}": v for k, v in ta.to_dict().items()},
+                 **{f"sa_{k}": v for k, v in sa.to_dict().items()},
+                 "ratio_random": safe_ratio(ta.ret, refs["expert"], refs["random"]),
+                 "ratio_zero": safe_ratio(ta.ret, refs["expert"], refs["zero"]),
+                 **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, ["final.pt"])
+
+    def run(directory: Path) -> dict:
+        trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions)
+        schedule = Schedule(config.steps, max(config.steps // config.curve_points, 1),
+                            max(config.steps // config.checkpoints, 1))
+        return train(trainer, directory, schedule, lambda d: finish(trainer, d),
+                     f"{config.method} {config.expert_joints}→{config.agent_joints} s{config.seed}", progress)
+
+    final, _ = cached_run(directory, imitation_spec(config, inputs.budget), run, IMITATION_FIELDS,
+                          _demos_match(demos.meta["sha256"]), wait, resume)
+    return final
+
+
+def finished_imitation(config: AILConfig, budget: str, results: str | Path | None = None) -> dict | None:
+    """The verified final.json of a finished imitation run, or None."""
+    demos = expert_dir(expert_config(config.expert_joints, 0, budget), results) / f"demos-{DEMO_EPISODES}"
+    sidecar = read_json(demos / "demos.json") if (demos / "demos.json").exists() else {}
+    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(sidecar.get("sha256")))
+
+
+def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
+    """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …"""
+    rows = []
+    for c in configs:
+        final = finished_imitation(c, budget, results)
+        if final is None:
+            raise FileNotFoundError(f"run {imitation_dir(c, budget, results)} has not finished: run the sweep first")
+        rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"])})
+    return pd.DataFrame(rows)
+
+
+def load_curves(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
+    """The metrics CSVs of ``configs`` stacked, with method, seed and the run's reference returns."""
+    frames = []
+    for c in configs:
+        final = finished_imitation(c, budget, results)
+        if final is None:
+            raise FileNotFoundError(f"run {imitation_dir(c, budget, results)} has not finished: run the sweep first")
+        df = pd.DataFrame(read_metrics(imitation_dir(c, budget, results) / "metrics.csv"))
+        df["method"], df["seed"], df["action_prior"] = c.method, c.seed, c.action_prior
+        df["expert_joints"], df["agent_joints"] = c.expert_joints, c.agent_joints
+        for k in ("ref_expert", "ref_random", "ref_zero"):
+            df[k] = final[k]
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,109 @@
+"""Sweeps: many cached runs over any ``concurrent.futures.Executor``, experts first, one progress bar.
+
+Runs are pure functions of their config that write only their own (locked) folder, so a sweep can
+hand them to a local process pool (the default), a thread pool, or Dask's or Ray's executors.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import pandas as pd
+import torch
+from tqdm.auto import tqdm
+
+from .ail import AILConfig
+from .evaluate import baselines
+from .experts import DEMO_EPISODES, ExpertConfig
+from .budgets import results_dir
+from .runs import (expert_config, expert_dir, finished_imitation, get_demos, get_expert,
+                   imitation_inputs, run_imitation)
+from .storage import read_json
+
+
+def default_jobs() -> int:
+    return os.cpu_count() or 1
+
+
+def _init_worker() -> None:
+    torch.set_num_threads(1)
+
+
+def _expert_job(config: ExpertConfig, results: str) -> None:
+    get_demos(config, results, progress=False)
+
+
+def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
+    return run_imitation(config, imitation_inputs(config, budget, results, progress=False), results, progress=False)
+
+
+def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:
+    directory = expert_dir(config, results)
+    return (directory / "final.json").exists() and (directory / f"demos-{DEMO_EPISODES}" / "demos.json").exists()
+
+
+def execute(phases: list[list[tuple]], jobs: int, executor: Executor | None, desc: str) -> None:
+    """Run (function, args) tasks phase by phase on ``executor`` (default: a spawn process pool), one progress bar.
+
+    Nothing starts when there is nothing to do, so a finished sweep costs no worker start-up.
+    """
+    total = sum(map(len, phases))
+    if total == 0:
+        return
+    pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        with tqdm(total=total, desc=desc, unit="run") as bar:
+            for phase in phases:
+                for f in as_completed([pool.submit(fn, *args) for fn, args in phase]):
+                    f.result()
+                    bar.update()
+    finally:
+        if executor is None:
+            pool.shutdown()
+
+
+def _jobs(jobs: int | None) -> int:
+    jobs = default_jobs() if jobs is None else jobs
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    return jobs
+
+
+def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None = None, jobs: int | None = None,
+              executor: Executor | None = None) -> list[dict]:
+    """Run imitation configs (cached) over an Executor, experts first; one progress bar for the sweep.
+
+    ``executor``: any ``concurrent.futures.Executor``; by default a local process pool of ``jobs``
+    workers (default: the machine's cores), one torch thread each.
+    """
+    for c in configs:
+        c.validate()  # every config is checked before anything trains
+    results, jobs = str(results_dir(results)), _jobs(jobs)
+    experts = [j for j in sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
+               if not _demos_ready(expert_config(j, 0, budget), results)]
+    todo = [c for c in configs if finished_imitation(c, budget, results) is None]
+    execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
+             [(_imitation_job, (c, budget, results)) for c in todo]], jobs, executor, f"sweep ({budget})")
+    return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
+
+
+def experts_table(budget: str, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
+                  jobs: int | None = None, executor: Executor | None = None) -> pd.DataFrame:
+    """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
+    results, jobs = str(results_dir(results)), _jobs(jobs)
+    execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
+              if not _demos_ready(expert_config(j, 0, budget), results)]], jobs, executor, f"experts ({budget})")
+    rows = []
+    for j in joints:
+        directory, final = get_expert(expert_config(j, 0, budget), results, progress=False)
+        demos = read_json(directory / f"demos-{DEMO_EPISODES}" / "demos.json")
+        base = baselines(j)
+        rows.append({"joints": j, "expert_return": final["eval_ret"], "expert_final_distance": final["eval_final_distance"],
+                     "expert_success": final["eval_success_rate"], "expert_ctrl": final["eval_ret_ctrl"],
+                     "train_steps": final["steps"], "best_step": final["best_step"], "wall_time_s": final["wall_time_s"],
+                     "demo_return": demos["mean_return"], "random_return": base["random"].ret,
+                     "zero_return": base["zero"].ret, "zero_final_distance": base["zero"].final_distance})
+    return pd.DataFrame(rows)
