@@ -1,4 +1,5 @@
 import os
+from pathlib import Path
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # before anything imports mujoco, as xdimlib/__init__ does
@@ -17,3 +18,33 @@ def rng() -> np.random.Generator:
 def single_thread_torch():
     torch.set_num_threads(1)
     torch.manual_seed(0)
+
+
+TINY_BUDGET = "tiny"
+
+
+def register_tiny_budget() -> None:
+    """A budget of 6400-step experts and 800-step imitation runs (also called in test subprocesses)."""
+    from xdimlib import budgets
+    budgets.BUDGETS[TINY_BUDGET] = budgets.Budget(TINY_BUDGET, {n: 6400 for n in range(2, 7)}, 800, 800, 1)
+
+
+@pytest.fixture(scope="session")
+def tiny_results(tmp_path_factory):
+    """A results folder holding the tiny budget's 2- and 3-joint experts and demos, trained once per session.
+
+    Tests that change what is in it work on a copy (``tiny_copy``)."""
+    from xdimlib import budgets, runs
+    register_tiny_budget()
+    results = tmp_path_factory.mktemp("results")
+    for joints in (2, 3):
+        runs.get_demos(runs.expert_config(joints, 0, TINY_BUDGET), results, progress=False)
+    yield results
+    budgets.BUDGETS.pop(TINY_BUDGET, None)
+
+
+@pytest.fixture
+def tiny_copy(tiny_results, tmp_path):
+    """A private copy of the session's tiny results folder."""
+    import shutil
+    return Path(shutil.copytree(tiny_results, tmp_path / "results"))

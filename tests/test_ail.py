@@ -5,13 +5,10 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from xdimlib import experiments
-from xdimlib.ail import (AILConfig, AILTrainer, Discriminator, airl_logit, cca, grad_reverse, mmd2,
-                         parse_method)
+from xdimlib.ail import AILConfig, AILTrainer, Discriminator
 from xdimlib.envs import StateLayout
-from xdimlib.experiments import Budget, imitation_dir, load_curves, load_results, run_imitation
+from xdimlib.methods import airl_logit, cca, grad_reverse, mmd2, parse_method
 from xdimlib.ppo import PPOConfig
-from xdimlib.storage import read_json, read_metrics
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 TABLE1 = ["gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",
@@ -63,12 +60,13 @@ def test_discriminator_uses_eq4_with_its_own_networks(rng):
     demos = rng.normal(size=(100, 15)).astype(np.float32)
     disc = Discriminator(config, demos)
     s, s2, lp = torch.randn(7, 15), torch.randn(7, 15), torch.randn(7)
-    z, z2 = disc.features(s, True), disc.features(s2, True)
-    expected = disc.r_phi(z).squeeze(-1) + config.ppo.gamma * disc.v_psi(z2).squeeze(-1) - disc.v_psi(z).squeeze(-1) - lp
-    torch.testing.assert_close(disc.logits(s, s2, lp), expected)
-    # AIRL rewards the target agent with r_φ of the state it reached
-    torch.testing.assert_close(disc.reward(s, s2, lp, True, target=True), disc.r_phi(z2).squeeze(-1))
-    torch.testing.assert_close(disc.reward(s, s2, lp, True, target=False), F.softplus(expected))
+    z, z2 = disc.extractor.features(s, "se"), disc.extractor.features(s2, "se")
+    head = disc.head
+    expected = head.r_phi(z).squeeze(-1) + config.ppo.gamma * head.v_psi(z2).squeeze(-1) - head.v_psi(z).squeeze(-1) - lp
+    torch.testing.assert_close(disc.logits(s, s2, lp, "se"), expected)
+    # AIRL rewards TA with r_φ of the state it reached, SA with −log(1 − D)
+    torch.testing.assert_close(disc.reward(s, s2, lp, "ta"), head.r_phi(z2).squeeze(-1))
+    torch.testing.assert_close(disc.reward(s, s2, lp, "sa"), F.softplus(expected))
 
 
 @pytest.mark.parametrize("method", ["gail+shaping", "airl+shaping", "gail+common"])
@@ -81,8 +79,8 @@ def test_discriminator_loss_falls_on_separable_data(rng, method):
     xe, xa, zero = torch.as_tensor(expert), torch.as_tensor(agent), torch.zeros(512)
 
     def loss():
-        return (F.binary_cross_entropy_with_logits(disc.logits(xe, xe, zero), torch.ones(512))
-                + F.binary_cross_entropy_with_logits(disc.logits(xa, xa, zero), torch.zeros(512)))
+        return (F.binary_cross_entropy_with_logits(disc.logits(xe, xe, zero, "se"), torch.ones(512))
+                + F.binary_cross_entropy_with_logits(disc.logits(xa, xa, zero, "sa"), torch.zeros(512)))
 
     first = loss().item()
     for _ in range(200):
@@ -96,10 +94,11 @@ def test_discriminator_loss_falls_on_separable_data(rng, method):
 def test_attention_vector_is_softmax_and_learnable(rng):
     config = AILConfig(method="gail+shaping", attention=True)
     disc = Discriminator(config, rng.normal(size=(50, 15)).astype(np.float32))
-    w = disc.attention_weights()
+    w = disc.extractor.attention_weights()
     assert w.shape == (15,) and w.sum() == pytest.approx(1.0) and np.allclose(w, 1 / 15)
-    disc.logits(torch.randn(4, 15), torch.randn(4, 15), torch.zeros(4)).sum().backward()
-    assert disc.attention.grad is not None and disc.attention.grad.abs().sum() > 0
+    disc.logits(torch.randn(4, 15), torch.randn(4, 15), torch.zeros(4), "sa").sum().backward()
+    assert disc.extractor.attention.grad is not None and disc.extractor.attention.grad.abs().sum() > 0
+    assert disc.extractor.attention in {id(p): p for p in disc.optimizer.param_groups[0]["params"]}.values()
 
 
 def _demos(rng, joints=3, episodes=4):
@@ -112,13 +111,13 @@ def test_shaping_is_applied_to_target_states_only(rng):
     config = AILConfig(method="gail+shaping", insert_slot=3, insert_value=0.25, steps=800, ppo=SMALL_PPO)
     trainer = AILTrainer(config, *_demos(rng))
     ta = trainer.ta.collect()
-    s, s_next, source = trainer._ta_inputs(ta)
-    assert source and s.shape == (50, 8, 15)
+    s = trainer.disc.extractor.prepare(ta.obs, "ta", ta.episode)
+    assert s.shape == (50, 8, 15)
     layout = StateLayout(3)
     np.testing.assert_array_equal(s[..., layout.joint(3)].numpy(), 0.25)
     np.testing.assert_array_equal(s[..., layout.common].numpy(), ta.obs[..., StateLayout(2).common])
     sa = trainer.sa.collect()
-    assert sa.obs.shape[-1] == 15 and not np.all(sa.obs[..., layout.joint(3)] == 0.25)
+    np.testing.assert_array_equal(trainer.disc.extractor.prepare(sa.obs, "sa").numpy(), sa.obs)
 
 
 def test_invalid_configs_fail_before_training():
@@ -128,8 +127,12 @@ def test_invalid_configs_fail_before_training():
         parse_method("airl+cca+dann")
     with pytest.raises(ValueError, match="agent_joints=4 must not exceed expert_joints=3"):
         AILConfig(agent_joints=4).validate()
-    with pytest.raises(ValueError, match="steps must be a positive integer budget, got 0"):
+    with pytest.raises(ValueError, match="steps must be a positive integer, got 0"):
         AILConfig(steps=0).validate()
+    with pytest.raises(ValueError, match="curve_points must be a positive integer"):
+        AILConfig(curve_points=0).validate()
+    with pytest.raises(ValueError, match="negatives must be one of sa, got 'se'"):
+        AILConfig(negatives="se").validate()
     with pytest.raises(ValueError, match="attention needs a shared extractor"):
         AILConfig(method="airl+cca", attention=True).validate()
     with pytest.raises(ValueError, match="needs time-aligned SA/TA pairs"):
@@ -141,78 +144,50 @@ def test_invalid_configs_fail_before_training():
     assert AILConfig.from_dict(config.to_dict()) == config
 
 
-@pytest.fixture
-def tiny_budget(monkeypatch, tmp_path):
-    monkeypatch.setitem(experiments.BUDGETS, "tiny", Budget("tiny", {n: 6400 for n in range(2, 7)}, 800, 800, 1))
-    monkeypatch.setattr(experiments, "CURVE_EPISODES", 4)
-    return tmp_path / "results"
+
+def test_dann_reverses_the_domain_gradient_into_f_eta(rng):
+    config = AILConfig(method="gail+shaping+dann")
+    disc = Discriminator(config, rng.normal(size=(100, 15)).astype(np.float32))
+    x_sa, x_ta = torch.randn(64, 15), torch.randn(64, 15) + 1.0
+    f_eta = list(disc.extractor.f_eta.parameters())[0]
+
+    def grads(reverse: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        disc.zero_grad()
+        z_sa, z_ta = disc.extractor.features(x_sa, "sa"), disc.extractor.features(x_ta, "ta")
+        if reverse:
+            loss, stats = disc.aligner.loss(z_sa, z_ta)
+            assert np.isfinite(stats["domain_loss"])
+        else:  # the same classifier loss without the reversal layer
+            d_sa, d_ta = disc.aligner.domain(z_sa).squeeze(-1), disc.aligner.domain(z_ta).squeeze(-1)
+            loss = (F.binary_cross_entropy_with_logits(d_sa, torch.zeros(64))
+                    + F.binary_cross_entropy_with_logits(d_ta, torch.ones(64)))
+        loss.backward()
+        return f_eta.grad.clone(), list(disc.aligner.domain.parameters())[0].grad.clone()
+
+    (g_rev, d_rev), (g_plain, d_plain) = grads(True), grads(False)
+    assert g_plain.abs().sum() > 0
+    torch.testing.assert_close(g_rev, -config.disc.dann_weight * g_plain)  # f_η ascends the domain loss
+    torch.testing.assert_close(d_rev, d_plain)  # the classifier itself descends it
 
 
-@pytest.mark.parametrize("method", TABLE1)
-def test_every_method_runs_end_to_end(tiny_budget, method):
-    config = AILConfig(method=method, steps=1600, ppo=SMALL_PPO, action_prior=1.0 if "gail" in method else 0.0)
-    final = run_imitation(config, "tiny", tiny_budget, progress=False)
-    directory = imitation_dir(config, "tiny", tiny_budget)
-    saved = read_json(directory / "config.json")
-    assert saved["ail"] == config.to_dict() and "xdimlib" in saved and saved["budget"] == "tiny"
-    rows = read_metrics(directory / "metrics.csv")
-    assert [r["step"] for r in rows] == [400, 800, 1200, 1600]
-    assert {"sa_return", "ta_return", "disc_loss", "acc_expert", "acc_agent", "domain_loss", "steps_per_s"} <= set(rows[0])
-    assert final["env_steps"] == 1600 and final["action_prior"] == config.action_prior
-    for key in ("ta_ret", "ratio_random", "ratio_zero", "ta_final_distance", "ta_success_rate", "sa_ret"):
-        assert np.isfinite(final[key])
-    assert final["ratio_random"] == pytest.approx(
-        (final["ta_ret"] - final["ref_random"]) / (final["ref_expert"] - final["ref_random"]))
+def test_autoencoder_features_are_detached_from_the_discriminator(rng):
+    config = AILConfig(method="airl+ae")
+    disc = Discriminator(config, rng.normal(size=(100, 15)).astype(np.float32))
+    disc.extractor.norm_ta.fit(rng.normal(size=(100, 12)).astype(np.float32))
+    assert not disc.extractor.features(torch.randn(8, 12), "ta").requires_grad
+    disc.logits(torch.randn(8, 15), torch.randn(8, 15), torch.zeros(8), "sa").sum().backward()
+    assert all(p.grad is None for p in disc.extractor.parameters())
+    assert all(p.grad is not None for p in disc.head.parameters())
+    optimised = {id(p) for p in disc.optimizer.param_groups[0]["params"]}
+    assert not optimised & {id(p) for p in disc.extractor.parameters()}
 
 
-def test_attention_is_logged_and_results_load(tiny_budget):
-    configs = [AILConfig(method="airl+shaping", attention=True, steps=800, ppo=SMALL_PPO, seed=s) for s in (0, 1)]
-    for c in configs:
-        run_imitation(c, "tiny", tiny_budget, progress=False)
-    rows = read_metrics(imitation_dir(configs[0], "tiny", tiny_budget) / "metrics.csv")
-    att = [k for k in rows[0] if k.startswith("att[")]
-    assert att[0] == "att[cos θ1]" and att[-1] == "att[z_t]" and len(att) == 15
-    assert sum(rows[-1][k] for k in att) == pytest.approx(1.0, abs=1e-5)
-    df = load_results(configs, "tiny", tiny_budget)
-    assert list(df["seed"]) == [0, 1] and {"method", "ta_ret", "ratio_zero", "wall_time_s"} <= set(df.columns)
-    curves = load_curves(configs, "tiny", tiny_budget)
-    assert len(curves) == 4 and "ref_expert" in curves
-
-
-def test_interrupted_imitation_resumes_to_the_same_end(tiny_budget, monkeypatch):
-    config = AILConfig(method="gail+shaping", steps=2000, ppo=SMALL_PPO)
-    calls = {"n": 0}
-    real = AILTrainer.iterate
-
-    def dying(self):
-        calls["n"] += 1
-        if calls["n"] == 4:
-            raise KeyboardInterrupt
-        return real(self)
-
-    monkeypatch.setattr(AILTrainer, "iterate", dying)
-    with pytest.raises(KeyboardInterrupt):
-        run_imitation(config, "tiny", tiny_budget, progress=False)
-    monkeypatch.setattr(AILTrainer, "iterate", real)
-    directory = imitation_dir(config, "tiny", tiny_budget)
-    assert (directory / "checkpoint.pt").exists() and not (directory / "final.json").exists()
-    final = run_imitation(config, "tiny", tiny_budget, progress=False)
-    assert final["env_steps"] == 2000
-    assert [r["step"] for r in read_metrics(directory / "metrics.csv")] == [400, 800, 1200, 1600, 2000]
-    # a finished run is reused, not retrained
-    monkeypatch.setattr(AILTrainer, "iterate", lambda self: pytest.fail("retrained a finished run"))
-    assert run_imitation(config, "tiny", tiny_budget, progress=False) == final
-
-
-def test_sweep_runs_on_any_executor_and_skips_finished_runs(tiny_budget, monkeypatch):
-    from concurrent.futures import ThreadPoolExecutor
-
-    configs = [AILConfig(method=m, steps=800, ppo=SMALL_PPO) for m in ("gail+shaping", "airl+cca")]
-    with ThreadPoolExecutor(2) as pool:
-        out = experiments.run_sweep(configs, "tiny", tiny_budget, executor=pool)
-    assert [o["method"] for o in out] == ["gail+shaping", "airl+cca"]
-    monkeypatch.setattr(experiments, "_execute", lambda phases, *a: pytest.fail("started work")
-                        if any(phases) else None)
-    assert experiments.run_sweep(configs, "tiny", tiny_budget) == out
-    with pytest.raises(ValueError, match="unknown method"):
-        experiments.run_sweep([AILConfig(method="nope")], "tiny", tiny_budget)
+def test_registry_lists_labels_and_names_bad_parts():
+    names = parse_method("airl+shaping+dann")
+    assert names.name == "airl+shaping+dann" and names.label == "AIRL+StateShaping+DANN" and names.paper
+    assert parse_method("gail+common").label == "GAIL+common dims (beyond paper)"
+    assert parse_method("airl+ae").label == "AE [Gupta+] (AIRL)"
+    with pytest.raises(ValueError, match="known methods: gail\\+shaping, gail\\+cca"):
+        parse_method("gail+magic")
+    with pytest.raises(ValueError, match="unknown method 'gail\\+cca\\+mmd'"):
+        parse_method("gail+cca+mmd")  # aligners need a shared extractor

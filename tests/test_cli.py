@@ -1,14 +1,40 @@
 import subprocess
 import sys
 
-from xdimlib.cli import build_parser
+from conftest import TINY_BUDGET
+
+from xdimlib import runs
+from xdimlib.cache import run_lock
+from xdimlib.cli import build_parser, main
+from xdimlib.grids import imitation_config
 
 
-def test_python_dash_m_lists_subcommands():
-    out = subprocess.run([sys.executable, "-m", "xdimlib", "--help"], capture_output=True, text=True, check=True)
-    assert "bench" in out.stdout
+def test_python_dash_m_lists_subcommands_and_methods():
+    out = subprocess.run([sys.executable, "-m", "xdimlib", "imitate", "--help"], capture_output=True, text=True,
+                         check=True)
+    assert "airl+shaping+dann" in out.stdout and "gail+common" in out.stdout and "--no-wait" in out.stdout
 
 
 def test_bench_envs_parses():
     args = build_parser().parse_args(["bench", "envs", "--num-envs", "8"])
     assert args.num_envs == 8 and args.func.__name__ == "_bench_envs"
+
+
+def test_an_unknown_method_is_one_line_naming_the_known_ones(capsys):
+    assert main(["imitate", "--method", "gail+magic"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("xdim: error: unknown method 'gail+magic'; known methods: gail+shaping,") and err.count("\n") == 1
+
+
+def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
+    argv = ["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--steps", "3200", "--out", str(tiny_copy)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    directory = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=3200), TINY_BUDGET, tiny_copy)
+    assert f"run: {directory}" in out and "imitation ratio" in out and (directory / "final.json").exists()
+    assert main(argv) == 0 and capsys.readouterr().out == out  # reused from the cache
+    other = argv[:-4] + ["--steps", "6400", "--out", str(tiny_copy), "--no-wait"]
+    held = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=6400), TINY_BUDGET, tiny_copy)
+    with run_lock(held):
+        assert main(other) == 2
+    assert "is being trained by another process" in capsys.readouterr().err

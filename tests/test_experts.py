@@ -5,10 +5,9 @@ import numpy as np
 import pytest
 import torch
 
-from xdimlib import experts as experts_mod
 from xdimlib.experts import ExpertConfig, load_demos, load_expert, make_demos, train_expert
 from xdimlib.ppo import PPO, PPOConfig
-from xdimlib.storage import CorruptFileError, load_checkpoint, load_npz, read_json, read_metrics
+from xdimlib.storage import CorruptFileError, load_checkpoint, load_npz, read_json, read_metrics, save_checkpoint
 
 TINY = ExpertConfig(joints=2, seed=0, total_steps=4 * 400, select_every=800, select_episodes=4,
                     checkpoint_every=800, ppo=PPOConfig(num_envs=8, num_steps=50, minibatch_size=400, update_epochs=1))
@@ -20,15 +19,17 @@ def _params(agent):
 
 def test_train_expert_writes_a_complete_run(tmp_path):
     final = train_expert(TINY, tmp_path, progress=False)
-    assert final["steps"] == TINY.total_steps
-    for name in ("config.json", "metrics.csv", "checkpoint.pt", "best.pt", "final.json"):
-        assert (tmp_path / name).exists()
-    config = read_json(tmp_path / "config.json")
-    assert config["config"] == TINY.to_dict() and "xdimlib" in config
-    assert [r["step"] for r in read_metrics(tmp_path / "metrics.csv")] == [400, 800, 1200, 1600]
+    assert final["steps"] == TINY.total_steps == final["env_steps"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.pt", "final.json", "metrics.csv"]
+    assert read_json(tmp_path / "final.json") == final
+    rows = read_metrics(tmp_path / "metrics.csv")
+    assert [r["step"] for r in rows] == [400, 800, 1200, 1600]
+    selected = [r["select_return"] for r in rows]
+    assert np.isnan(selected[0]) and np.isnan(selected[2]) and np.isfinite(selected[1]) and np.isfinite(selected[3])
+    assert final["select_return"] == max(selected[1], selected[3])
+    assert final["best_step"] == (800 if selected[1] >= selected[3] else 1600)
     assert {"eval_ret", "eval_final_distance", "eval_success_rate"} <= set(final)
-    # a finished run is returned as is
-    assert train_expert(TINY, tmp_path, progress=False) == final
+    assert set(final["artefacts"]) == {"best.pt", "metrics.csv"}
 
 
 def test_killed_and_resumed_run_reaches_the_same_end(tmp_path, monkeypatch):
@@ -49,11 +50,14 @@ def test_killed_and_resumed_run_reaches_the_same_end(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         train_expert(TINY, killed, progress=False)
     monkeypatch.setattr(PPO, "update", real_update)
-    assert load_checkpoint(killed / "checkpoint.pt")["ppo"]["steps"] == 800
-    final = train_expert(TINY, killed, resume=True, progress=False)
+    assert load_checkpoint(killed / "checkpoint.pt")["trainer"]["ppo"]["steps"] == 800
+    final = train_expert(TINY, killed, progress=False)
     assert final["steps"] == TINY.total_steps
-    assert [r["step"] for r in read_metrics(killed / "metrics.csv")] == [400, 800, 1200, 1600]
+    untimed = lambda d: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in read_metrics(d / "metrics.csv")]  # noqa: E731
+    assert [r["step"] for r in untimed(killed)] == [400, 800, 1200, 1600]
+    np.testing.assert_equal(untimed(killed), untimed(straight))
     torch.testing.assert_close(_params(load_expert(killed)), _params(load_expert(straight)), rtol=0, atol=0)
+    assert final["artefacts"]["best.pt"] == read_json(straight / "final.json")["artefacts"]["best.pt"]
 
 
 def test_nan_loss_stops_with_the_step_and_keeps_the_last_checkpoint(tmp_path, monkeypatch):
@@ -67,7 +71,7 @@ def test_nan_loss_stops_with_the_step_and_keeps_the_last_checkpoint(tmp_path, mo
     monkeypatch.setattr(PPO, "update", nan_rewards)
     with pytest.raises(FloatingPointError, match="at step 1200"):
         train_expert(TINY, tmp_path, progress=False)
-    assert load_checkpoint(tmp_path / "checkpoint.pt")["ppo"]["steps"] == 800
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["trainer"]["ppo"]["steps"] == 800
 
 
 def test_demos_round_trip_and_validation(tmp_path):
@@ -111,6 +115,9 @@ def test_corrupted_checkpoint_is_named(tmp_path):
     (tmp_path / "checkpoint.pt").write_bytes(b"\x00garbage")
     with pytest.raises(CorruptFileError, match="checkpoint.pt"):
         train_expert(TINY, tmp_path, progress=False)
+    save_checkpoint(tmp_path / "checkpoint.pt", {"trainer": {"ppo": {}}, "elapsed": 0.0})
+    with pytest.raises(CorruptFileError, match="checkpoint .*checkpoint.pt does not fit this run: KeyError"):
+        train_expert(TINY, tmp_path, progress=False)
     with pytest.raises(FileNotFoundError, match="missing checkpoint: .*best.pt"):
         load_expert(tmp_path / "empty")
 
@@ -121,4 +128,3 @@ def test_config_validation():
     with pytest.raises(ValueError, match="total_steps must be a positive integer"):
         ExpertConfig(joints=2, total_steps=0).validate()
     assert ExpertConfig.from_dict(json.loads(json.dumps(TINY.to_dict()))) == TINY
-    assert experts_mod.DEMO_SEED != 0

@@ -88,7 +88,7 @@ def test_fixed_random_and_random_values():
 
 def test_errors_name_the_parameter():
     s, _ = _two_joint_state()
-    with pytest.raises(ValueError, match="target_joints=3 must not exceed source_joints=2"):
+    with pytest.raises(ValueError, match="agent_joints=3 must not exceed expert_joints=2"):
         resolve_slots(1, 2, 3)
     with pytest.raises(ValueError, match="insert_slot must be distinct joints in 1..3"):
         resolve_slots((4,), 3, 2)

@@ -1,7 +1,7 @@
 """Cross-dimension adversarial imitation (paper sections III–V, eq. (1)–(11), (16)–(17), Fig. 3).
 
 Three streams: the source expert's demonstrations D_SE (L joints), a source agent π_SA (L joints)
-and a target agent π_TA (M ≤ L joints), both PPO learners trained concurrently. The method's
+and the agent π_TA (M ≤ L joints; the paper's "target agent"), both PPO learners trained concurrently. The method's
 feature extractor maps each agent's states to features; its head (GAIL or AIRL) discriminates SE
 from the negatives (SA, as in the paper) on those features; an optional aligner adds DANN or MMD
 between SA's and TA's features. TA has no expert: it is rewarded through the same head on its
@@ -66,7 +66,7 @@ class AILConfig:
     expert_joints: int = 3
     """L: joints of the source expert and source agent."""
     agent_joints: int = 2
-    """M ≤ L: joints of the target agent (M = L is same-dimension imitation)."""
+    """M ≤ L: joints of TA (M = L is same-dimension imitation)."""
     insert_slot: SlotSpec = 1
     """Where state shaping inserts v: a joint slot (1-based), a tuple of L − M slots, or 'random'."""
     insert_value: ValueSpec = 0.0

@@ -15,10 +15,10 @@ TABLE4_JOINTS = ((3, 2), (4, 2), (4, 3), (5, 2), (5, 4))
 
 
 def imitation_config(budget: str, method: str = "airl+shaping", seed: int = 0, **fields) -> AILConfig:
-    """An AILConfig with the budget's steps for its algorithm; ``fields`` override the rest."""
+    """An AILConfig with the budget's steps for its algorithm; ``fields`` override them and the rest."""
     b = get_budget(budget)
     steps = b.airl_steps if parse_method(method).head.name == "airl" else b.gail_steps
-    return AILConfig(method=method, seed=seed, steps=steps, **fields)
+    return AILConfig(**{"method": method, "seed": seed, "steps": steps, **fields})
 
 
 def table1_configs(budget: str, seeds: int, action_priors: tuple[float, ...] = (0.0, 1.0)) -> list[AILConfig]:

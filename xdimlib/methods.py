@@ -12,7 +12,7 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
 
 The agents are named ``"se"`` (the source expert's demonstrations), ``"sa"`` (the source agent,
-L joints) and ``"ta"`` (the target agent, M ≤ L joints). Logits are "expert is one": D = σ(logit).
+L joints) and ``"ta"`` (the paper's target agent, M ≤ L joints). Logits are "expert is one": D = σ(logit).
 
 Adding a method costs one class and one registry line: subclass :class:`FeatureExtractor`,
 :class:`Head` or :class:`Aligner`, then add it to ``EXTRACTORS``, ``HEADS`` or ``ALIGNERS``
@@ -169,7 +169,7 @@ class FeatureExtractor(nn.Module):
         raise NotImplementedError
 
     def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """Fit on one iteration's time-aligned rollouts: SA and TA env k at step t share the target."""
+        """Fit on one iteration's time-aligned rollouts: SA and TA env k at step t share the reach target."""
         return {}
 
     def input_names(self) -> list[str]:

@@ -1,7 +1,7 @@
 """Runs through the cache: experts and their demonstrations, then imitation runs on resolved inputs.
 
 Getting an imitation run's inputs (:func:`imitation_inputs`: the source expert's demonstrations
-D_SE and the target body's reference scores, training experts where missing) is a step before the
+D_SE and the reference scores of TA's body, training experts where missing) is a step before the
 run; :func:`run_imitation` trains on them and never trains an expert itself.
 """
 
@@ -94,7 +94,7 @@ def reference_scores(joints: int, budget: str, results: str | Path | None = None
 
 @dataclasses.dataclass(frozen=True)
 class ImitationInputs:
-    """What an imitation run needs besides its config: D_SE and the target body's reference scores."""
+    """What an imitation run needs besides its config: D_SE and the reference scores of TA's body."""
 
     budget: str
     """The budget preset of the experts these come from."""
@@ -104,7 +104,7 @@ class ImitationInputs:
 
 def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None = None,
                      progress: bool = True) -> ImitationInputs:
-    """Get (training where missing) the source expert's demonstrations and the target body's references."""
+    """Get (training where missing) the source expert's demonstrations and the references of TA's body."""
     demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress))
     return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results))
 

@@ -25,15 +25,15 @@ RANDOM_SLOT_TABLE = 4096
 """'random' slots are drawn once per run into a table indexed by episode id modulo this size."""
 
 
-def resolve_slots(insert_slot: SlotSpec, source_joints: int, target_joints: int) -> tuple[int, ...] | str:
+def resolve_slots(insert_slot: SlotSpec, expert_joints: int, agent_joints: int) -> tuple[int, ...] | str:
     """Normalise ``insert_slot`` to L − M one-based slots of the L-joint layout, or 'random'.
 
     An int k means the contiguous slots k, k+1, ..., k + L − M − 1 (for 3 → 2, slot 3 is eq. (14)).
     """
-    L = check_num_joints(source_joints, "source_joints")
-    M = check_num_joints(target_joints, "target_joints")
+    L = check_num_joints(expert_joints, "expert_joints")
+    M = check_num_joints(agent_joints, "agent_joints")
     if M > L:
-        raise ValueError(f"target_joints={M} must not exceed source_joints={L} (state shaping only adds dims)")
+        raise ValueError(f"agent_joints={M} must not exceed expert_joints={L} (state shaping only adds dims)")
     k = L - M
     if k == 0:
         return ()  # same-dimension imitation: nothing is inserted
@@ -59,30 +59,30 @@ def check_value(insert_value: ValueSpec) -> ValueSpec:
     return float(insert_value)
 
 
-def gather_index(slots: np.ndarray, source_joints: int, target_joints: int) -> np.ndarray:
+def gather_index(slots: np.ndarray, expert_joints: int, agent_joints: int) -> np.ndarray:
     """Gather indices into ``[obs_M, v]`` that build the L-joint state, per row of ``slots``.
 
     ``slots`` has shape (..., L − M) with one-based inserted slots; the result has shape
     (..., 3L + 6) and points at column 3M + 6 (the appended v) for inserted slots.
     """
-    L, M = source_joints, target_joints
+    L, M = expert_joints, agent_joints
     mask = np.zeros(slots.shape[:-1] + (L,), dtype=bool)
     np.put_along_axis(mask, slots - 1, True, axis=-1)
-    rank = np.cumsum(~mask, axis=-1) - 1  # which target joint fills each non-inserted slot
+    rank = np.cumsum(~mask, axis=-1) - 1  # which of TA's joints fills each non-inserted slot
     v_col = 3 * M + 6
     groups = [np.where(mask, v_col, g * M + rank) for g in range(3)]
     common = np.broadcast_to(np.arange(3 * M, 3 * M + 6), slots.shape[:-1] + (6,))
     return np.concatenate(groups + [common], axis=-1)
 
 
-def shape_state(obs: Array, source_joints: int, target_joints: int, slots: Sequence[int] | np.ndarray,
+def shape_state(obs: Array, expert_joints: int, agent_joints: int, slots: Sequence[int] | np.ndarray,
                 value: float | Array = 0.0) -> Array:
     """Eq. (8)/(14): insert ``value`` at ``slots`` of each per-joint group of an M-joint state.
 
     Args:
-        obs: (..., 3M + 6) target-agent states, numpy or torch.
-        source_joints: L, the joints of the layout to produce.
-        target_joints: M ≤ L, the joints of ``obs``.
+        obs: (..., 3M + 6) TA states, numpy or torch.
+        expert_joints: L, the joints of the layout to produce.
+        agent_joints: M ≤ L, the joints of ``obs``.
         slots: L − M one-based joint slots of the L layout, or an int array (..., L − M) giving
             each row its own slots.
         value: the inserted constant, or an array (...) giving each row its own value.
@@ -90,10 +90,10 @@ def shape_state(obs: Array, source_joints: int, target_joints: int, slots: Seque
     Returns:
         (..., 3L + 6) states of the same type as ``obs``.
     """
-    L, M = source_joints, target_joints
+    L, M = expert_joints, agent_joints
     width = StateLayout(M).dim
     if obs.shape[-1] != width:
-        raise ValueError(f"obs has width {obs.shape[-1]}, expected 3*{M}+6={width} for target_joints={M}")
+        raise ValueError(f"obs has width {obs.shape[-1]}, expected 3*{M}+6={width} for agent_joints={M}")
     if L == M:
         return obs
     slots_arr = np.asarray(slots, dtype=np.int64)
@@ -115,25 +115,25 @@ def shape_state(obs: Array, source_joints: int, target_joints: int, slots: Seque
 
 @dataclasses.dataclass
 class StateShaper:
-    """Shapes a run's target-agent states with its slot and value settings (Tables II and III).
+    """Shapes a run's TA states with its slot and value settings (Tables II and III).
 
     ``insert_slot``: joint slots (int or tuple) or 'random' (a slot re-drawn for each episode).
     ``insert_value``: a constant, 'fixed-random' (one U(0, 1) value drawn per run) or 'random'
     (U(0, 1) drawn per state). Random draws come from ``seed``; nothing uses global RNG state.
     """
 
-    source_joints: int
-    target_joints: int
+    expert_joints: int
+    agent_joints: int
     insert_slot: SlotSpec = 1
     insert_value: ValueSpec = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
-        self._slots = resolve_slots(self.insert_slot, self.source_joints, self.target_joints)
+        self._slots = resolve_slots(self.insert_slot, self.expert_joints, self.agent_joints)
         value = check_value(self.insert_value)
         self._rng = np.random.default_rng([self.seed, 0x5A9E])
-        k = self.source_joints - self.target_joints
-        self._table = np.stack([np.sort(self._rng.choice(self.source_joints, size=k, replace=False)) + 1
+        k = self.expert_joints - self.agent_joints
+        self._table = np.stack([np.sort(self._rng.choice(self.expert_joints, size=k, replace=False)) + 1
                                 for _ in range(RANDOM_SLOT_TABLE)]) if self._slots == "random" else None
         self._value = float(self._rng.uniform()) if value == "fixed-random" else value
 
@@ -146,7 +146,7 @@ class StateShaper:
 
     @property
     def identity(self) -> bool:
-        return self.source_joints == self.target_joints
+        return self.expert_joints == self.agent_joints
 
     def __call__(self, obs: Array, episode: np.ndarray | None = None) -> Array:
         """Shape ``obs`` (..., 3M + 6); ``episode`` (...) ids pick each row's slot when 'random'."""
@@ -159,4 +159,4 @@ class StateShaper:
         else:
             slots = self._slots
         value = self._rng.uniform(size=obs.shape[:-1]) if self._value == "random" else self._value
-        return shape_state(obs, self.source_joints, self.target_joints, slots, value)
+        return shape_state(obs, self.expert_joints, self.agent_joints, slots, value)

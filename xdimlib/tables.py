@@ -75,7 +75,7 @@ def summarise(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
 
 
 def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
-    """Expert / random / zero-action rows for a target body, as summarise() rows (their ratios are by definition)."""
+    """Expert / random / zero-action rows for an agent body, as summarise() rows (their ratios are by definition)."""
     out = []
     for name, label in (("expert", "Expert (PPO, true reward)"), ("random", "Random agent"),
                         ("zero", "Zero action (do nothing)")):
@@ -179,7 +179,7 @@ def table3_paper(row: dict) -> tuple[float | None, float | None]:
 
 
 def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
-    """One row per (method, expert joints L, agent joints M, action prior); baselines for every target body.
+    """One row per (method, expert joints L, agent joints M, action prior); baselines for every agent body.
 
     Only AIRL+StateShaping rows carry the paper's figure (its Table IV has no other method)."""
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]

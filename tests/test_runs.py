@@ -1,0 +1,154 @@
+"""Imitation runs through the cache: every method end to end, a registered toy method, resume, sweeps."""
+
+import dataclasses
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+import torch
+from conftest import TINY_BUDGET
+
+from xdimlib import methods, runs, sweeps, tables
+from xdimlib.ail import AILConfig, AILTrainer
+from xdimlib.grids import TABLE1_METHODS
+from xdimlib.ppo import PPOConfig
+from xdimlib.storage import load_checkpoint, read_json, read_metrics
+
+SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
+
+
+def small(method: str = "gail+shaping", **fields) -> AILConfig:
+    return AILConfig(method=method, **{"steps": 1600, "ppo": SMALL_PPO, "curve_episodes": 4, **fields})
+
+
+def imitate(config: AILConfig, results, **kw) -> dict:
+    return runs.run_imitation(config, runs.imitation_inputs(config, TINY_BUDGET, results, progress=False), results,
+                              progress=False, **kw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", TABLE1_METHODS)
+def test_every_method_runs_end_to_end(tiny_copy, method):
+    config = small(method, action_prior=1.0 if "gail" in method else 0.0)
+    final = imitate(config, tiny_copy)
+    directory = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
+    saved = read_json(directory / "config.json")
+    assert saved["ail"] == config.to_dict() and saved["kind"] == "imitation"
+    assert {"xdimlib", "torch", "schema", "demos", "reference", "evaluation"} <= set(saved)
+    rows = read_metrics(directory / "metrics.csv")
+    assert [r["step"] for r in rows] == [400, 800, 1200, 1600]
+    assert {"sa_return", "ta_return", "disc_loss", "acc_expert", "acc_agent", "domain_loss", "steps_per_s"} <= set(rows[0])
+    assert final["steps"] == 1600 and final["env_steps"] == 3200 and final["action_prior"] == config.action_prior
+    for key in ("ta_ret", "ratio_random", "ratio_zero", "ta_final_distance", "ta_success_rate", "sa_ret"):
+        assert np.isfinite(final[key])
+    assert final["ratio_random"] == pytest.approx(
+        (final["ta_ret"] - final["ref_random"]) / (final["ref_expert"] - final["ref_random"]))
+    assert set(final["artefacts"]) == {"final.pt", "metrics.csv"} and not (directory / "checkpoint.pt").exists()
+
+
+class Fingertip(methods.SharedExtractor):
+    """The README's toy: f_η sees only the fingertip's x and y."""
+
+    name, label, paper = "fingertip", "{head}+fingertip", False
+
+    def select(self, x, agent):
+        return x[..., self.layout(agent).fingertip[:2]]
+
+    def input_names(self):
+        return ["x_f", "y_f"]
+
+
+def test_a_registered_toy_method_runs_end_to_end_and_is_tabulated(tiny_copy, monkeypatch):
+    monkeypatch.setitem(methods.EXTRACTORS, "fingertip", Fingertip)
+    assert "gail+fingertip+dann" in methods.method_names()
+    config = small("gail+fingertip", attention=True, steps=800)
+    final = imitate(config, tiny_copy)
+    assert final["method"] == "gail+fingertip" and np.isfinite(final["ta_ret"])
+    rows = read_metrics(runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "metrics.csv")
+    assert [k for k in rows[0] if k.startswith("att[")] == ["att[x_f]", "att[y_f]"]
+    df = runs.load_results([config], TINY_BUDGET, tiny_copy)
+    refs = runs.reference_scores(2, TINY_BUDGET, tiny_copy)
+    assert tables.table1_rows(df, refs)[-1]["label"] == "GAIL+fingertip (beyond paper)"
+
+
+def test_attention_is_logged_and_results_load(tiny_copy):
+    configs = [small("airl+shaping", attention=True, steps=800, seed=s) for s in (0, 1)]
+    sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, executor=ThreadPoolExecutor(2))
+    rows = read_metrics(runs.imitation_dir(configs[0], TINY_BUDGET, tiny_copy) / "metrics.csv")
+    att = [k for k in rows[0] if k.startswith("att[")]
+    assert att[0] == "att[cos θ1]" and att[-1] == "att[z_t]" and len(att) == 15
+    assert sum(rows[-1][k] for k in att) == pytest.approx(1.0, abs=1e-5)
+    df = runs.load_results(configs, TINY_BUDGET, tiny_copy)
+    assert list(df["seed"]) == [0, 1] and {"method", "ta_ret", "ratio_zero", "wall_time_s"} <= set(df.columns)
+    curves = runs.load_curves(configs, TINY_BUDGET, tiny_copy)
+    assert len(curves) == 4 and "ref_expert" in curves
+
+
+def _state_tensors(state: dict) -> dict[str, torch.Tensor]:
+    """Every tensor of a nested state dict, by path."""
+    out = {}
+
+    def walk(prefix: str, value) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}/{k}", v)
+        elif isinstance(value, torch.Tensor):
+            out[prefix] = value
+    walk("", state)
+    return out
+
+
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "steps_per_s"} for r in rows]
+
+
+def test_interrupted_imitation_resumes_bit_identical(tiny_copy, monkeypatch):
+    config = small("airl+shaping+dann", steps=2000, insert_value="random")
+    imitate(config, tiny_copy)
+    d = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
+    reference_rows = read_metrics(d / "metrics.csv")
+    reference_state = _state_tensors(load_checkpoint(d / "final.pt"))
+    # the same training under another key, killed after its checkpoint at 1200 steps, then resumed
+    killed = dataclasses.replace(config, curve_points=10)  # another key, the same training
+    calls = {"n": 0}
+    real = AILTrainer.iterate
+
+    def dying(self):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(AILTrainer, "iterate", dying)
+    with pytest.raises(KeyboardInterrupt):
+        imitate(killed, tiny_copy)
+    monkeypatch.setattr(AILTrainer, "iterate", real)
+    dk = runs.imitation_dir(killed, TINY_BUDGET, tiny_copy)
+    assert (dk / "checkpoint.pt").exists() and not (dk / "final.json").exists()
+    final = imitate(killed, tiny_copy)
+    assert final["steps"] == 2000
+    rows = read_metrics(dk / "metrics.csv")
+    assert [r["step"] for r in rows] == [400, 800, 1200, 1600, 2000]
+    drop = ("ta_eval_return", "ta_eval_final_distance")  # evaluated on another schedule
+    np.testing.assert_equal([{k: v for k, v in r.items() if k not in drop} for r in _without_timing(rows)],
+                            [{k: v for k, v in r.items() if k not in drop} for r in _without_timing(reference_rows)])
+    state = _state_tensors(load_checkpoint(dk / "final.pt"))
+    assert state.keys() == reference_state.keys()
+    for key in state:
+        torch.testing.assert_close(state[key], reference_state[key], rtol=0, atol=0, msg=key)
+    # a finished run is reused, not retrained
+    monkeypatch.setattr(AILTrainer, "iterate", lambda self: pytest.fail("retrained a finished run"))
+    assert imitate(killed, tiny_copy) == final
+
+
+def test_sweep_runs_on_any_executor_and_skips_finished_runs(tiny_copy, monkeypatch):
+    configs = [small(m, steps=800) for m in ("gail+shaping", "airl+cca")]
+    with ThreadPoolExecutor(2) as pool:
+        out = sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, executor=pool)
+    assert [o["method"] for o in out] == ["gail+shaping", "airl+cca"]
+    monkeypatch.setattr(sweeps, "execute", lambda phases, *a: pytest.fail("started work") if any(phases) else None)
+    assert sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy) == out
+    with pytest.raises(ValueError, match="unknown method"):
+        sweeps.run_sweep([AILConfig(method="nope")], TINY_BUDGET, tiny_copy)
+    with pytest.raises(ValueError, match="jobs must be a positive integer, got 0"):
+        sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, jobs=0)
