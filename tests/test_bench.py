@@ -1,5 +1,7 @@
 """The benchmarks run and report every rate they promise (their timings are not asserted)."""
 
+import pytest
+
 from xdimlib.bench import bench_ail, bench_envs, bench_ppo, print_ail, print_envs, print_ppo
 
 
@@ -11,6 +13,7 @@ def test_bench_envs_reports_all_five_rates(capsys):
     assert "ratio batched / gymnasium SyncVectorEnv" in out and "ratio batched / raw mj_step" in out
 
 
+@pytest.mark.slow
 def test_bench_ppo_and_ail_report_ratios(capsys):
     ppo = bench_ppo(num_joints=2, steps=3200, repeats=1)
     assert ppo["PPO training, imitation settings"] > 0 and ppo["PPO training, expert settings"] > 0

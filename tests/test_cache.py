@@ -106,6 +106,7 @@ def test_damage_to_each_artefact_is_named_and_the_run_moved_aside(tiny_copy, cap
     assert len(list(directory.parent.glob(directory.name + ".corrupt-*"))) == len(DAMAGE)  # nothing deleted
 
 
+@pytest.mark.slow
 def test_a_damaged_run_is_redone_to_the_same_result(tiny_copy, capsys):
     directory = _finished(tiny_copy)
     first = json.loads((directory / "final.json").read_text())
@@ -206,6 +207,7 @@ print(json.dumps(final))
 """
 
 
+@pytest.mark.slow
 def test_two_processes_on_one_config_train_it_once(tiny_copy):
     config = dataclasses.replace(CONFIG, steps=2400)
     code = WORKER.format(tests=str(Path(__file__).parent), config=json.dumps(config.to_dict()), results=str(tiny_copy))

@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from conftest import TINY_BUDGET
 
 from xdimlib import runs
@@ -9,6 +11,7 @@ from xdimlib.cli import build_parser, main
 from xdimlib.grids import imitation_config
 
 
+@pytest.mark.slow
 def test_python_dash_m_lists_subcommands_and_methods():
     out = subprocess.run([sys.executable, "-m", "xdimlib", "imitate", "--help"], capture_output=True, text=True,
                          check=True)

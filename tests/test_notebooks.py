@@ -40,6 +40,7 @@ def test_notebooks_hold_no_training_logic(path):
     assert imported <= {"xdimlib", "IPython"}, f"{path.name} imports {imported}"
 
 
+@pytest.mark.slow
 def test_jupyter_lab_and_the_kernel_spec_work_from_the_venv():
     jupyter = VENV_BIN / "jupyter"
     if not jupyter.exists():

@@ -102,6 +102,7 @@ def test_update_changes_policy_and_rejects_bad_rewards():
         ppo.update(rollout, bad)
 
 
+@pytest.mark.slow
 def test_learns_from_the_rewards_it_is_given():
     """PPO optimises the caller's reward: rewarded with the control cost alone, it learns to stop moving.
 

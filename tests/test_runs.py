@@ -102,6 +102,7 @@ def _without_timing(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "steps_per_s"} for r in rows]
 
 
+@pytest.mark.slow
 def test_interrupted_imitation_resumes_bit_identical(tiny_copy, monkeypatch):
     config = small("airl+shaping+dann", steps=2000, insert_value="random")
     imitate(config, tiny_copy)

@@ -27,6 +27,7 @@ from .envs import BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, policy_fn
+from .seeds import IMITATION_STREAMS, streams, torch_seeded
 from .shaping import SlotSpec, ValueSpec, check_value, resolve_slots
 
 NEGATIVES = ("sa",)
@@ -80,6 +81,7 @@ class AILConfig:
     steps: int = 1_500_000
     """Env steps per agent (SA and TA each)."""
     seed: int = 0
+    """The run's seed: every random draw comes from its streams (``seeds.IMITATION_STREAMS``)."""
     curve_points: int = 20
     """Evaluations of TA over the run (the learning curves)."""
     curve_episodes: int = 20
@@ -185,13 +187,15 @@ class AILTrainer:
         if demos_obs.shape[-1] != StateLayout(L).dim:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
-        # Same env seeds for SA and TA: env k of both sees the same targets, so rollouts pair up in time.
-        self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, config.seed, config.steps)
-        self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, config.seed, config.steps)
+        seeds = streams(config.seed, IMITATION_STREAMS)
+        # one env stream for SA and TA: env k of both sees the same targets, so rollouts pair up in time
+        self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, seeds["sa"], config.steps, env_seed=seeds["envs"])
+        self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
         self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
         self.se_actions = _flat(demos_actions).float()
-        self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]))
-        self.generator = torch.Generator().manual_seed(config.seed + 1)
+        with torch_seeded(seeds["discriminator"]):
+            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]))
+        self.generator = torch.Generator().manual_seed(seeds["minibatches"])
         self.iteration = 0
 
     @property

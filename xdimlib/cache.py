@@ -27,7 +27,7 @@ import torch
 from . import __version__
 from .storage import CorruptFileError, file_sha256, read_json, write_json
 
-RESULTS_SCHEMA = 2
+RESULTS_SCHEMA = 3
 """Part of every run's key. Bump it in the same commit as any code change that changes the result of
 a run with an unchanged config (a new random stream, a fixed loss, another evaluation, a new field in
 final.json): every cached run of an older schema is then redone, never reused."""

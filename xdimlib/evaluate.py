@@ -8,6 +8,7 @@ to select their best checkpoint (``SELECT_SEED``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -73,8 +74,9 @@ def zero_policy(num_joints: int) -> Policy:
     return lambda obs: np.zeros((obs.shape[0], num_joints))
 
 
+@functools.lru_cache(maxsize=None)
 def baselines(num_joints: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> dict[str, Score]:
-    """Random and zero-action scores on a body, on the evaluation targets."""
+    """Random and zero-action scores on a body, on the evaluation targets (a pure function: cached)."""
     return {"random": evaluate(random_policy(num_joints), num_joints, episodes, seed),
             "zero": evaluate(zero_policy(num_joints), num_joints, episodes, seed)}
 

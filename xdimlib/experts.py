@@ -19,6 +19,7 @@ from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joint
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
+from .seeds import EXPERT_STREAMS, streams
 from .storage import (CorruptFileError, arrays_sha256, file_sha256, load_checkpoint, load_npz, read_json,
                       save_checkpoint, save_npz, write_json)
 
@@ -52,7 +53,7 @@ class ExpertConfig:
     joints: int
     """Number of joints N of the body."""
     seed: int = 0
-    """Seed of the networks, the policy noise and the training envs."""
+    """The run's seed (``seeds.EXPERT_STREAMS``: the training envs, and the networks and policy noise)."""
     total_steps: int = 1_500_000
     """Env steps of training."""
     ppo: PPOConfig = EXPERT_PPO
@@ -87,8 +88,9 @@ class ExpertTrainer:
     def __init__(self, config: ExpertConfig, directory: Path):
         config.validate()
         self.config, self.directory = config, directory
-        self.ppo = PPO(BatchedReacherEnv(config.ppo.num_envs, config.joints), config.ppo, config.seed,
-                       config.total_steps)
+        seeds = streams(config.seed, EXPERT_STREAMS)
+        self.ppo = PPO(BatchedReacherEnv(config.ppo.num_envs, config.joints), config.ppo, seeds["policy"],
+                       config.total_steps, env_seed=seeds["envs"])
         self.best_return, self.best_step = -np.inf, 0
 
     @property

@@ -31,6 +31,7 @@ from torch import nn
 
 from .envs import StateLayout
 from .ppo import Rollout
+from .seeds import IMITATION_STREAMS, streams
 from .shaping import Array, StateShaper
 
 if TYPE_CHECKING:
@@ -217,7 +218,7 @@ class Shaping(SharedExtractor):
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__(config, demos_obs)
         self.shaper = StateShaper(config.expert_joints, config.agent_joints, config.insert_slot,
-                                  config.insert_value, config.seed)
+                                  config.insert_value, streams(config.seed, IMITATION_STREAMS)["shaping"])
 
     def select(self, x: Array, agent: AgentName) -> Array:
         return x  # every dim of the L-joint layout

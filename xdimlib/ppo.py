@@ -24,6 +24,7 @@ import torch
 from torch import nn
 
 from .envs import BatchedReacherEnv
+from .seeds import streams, torch_seeded
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,17 +231,21 @@ def episode_sums(values: np.ndarray, episode_end: np.ndarray) -> np.ndarray:
 class PPO:
     """One PPO learner on a batched env: ``collect`` a rollout, then ``update`` with given rewards."""
 
-    def __init__(self, envs: BatchedReacherEnv, config: PPOConfig, seed: int, total_steps: int):
+    def __init__(self, envs: BatchedReacherEnv, config: PPOConfig, seed: int, total_steps: int,
+                 env_seed: int | None = None):
+        """``seed``: the learner's stream (split into the network initialisation and the action noise and
+        minibatch order); ``env_seed``: the envs' (default: ``seed``)."""
         config.validate()
         if envs.num_envs != config.num_envs:
             raise ValueError(f"envs has {envs.num_envs} arms but PPOConfig.num_envs={config.num_envs}")
         torch.set_num_threads(config.torch_threads)
         self.envs, self.config, self.total_steps = envs, config, int(total_steps)
-        self.generator = torch.Generator().manual_seed(seed)
-        torch.manual_seed(seed)  # network initialisation
+        init_seed, noise_seed = streams(seed, ("init", "noise")).values()
+        self.generator = torch.Generator().manual_seed(noise_seed)
         obs_dim = envs.single_observation_space.shape[0]
         act_dim = envs.single_action_space.shape[0]
-        self.agent = Agent(obs_dim, act_dim, config.hidden, config.init_log_std)
+        with torch_seeded(init_seed):
+            self.agent = Agent(obs_dim, act_dim, config.hidden, config.init_log_std)
         self.optimizer = torch.optim.Adam(self.agent.parameters(), lr=config.learning_rate, eps=1e-5,
                                           fused=True)
         self.return_rms = RunningMeanStd(())
@@ -248,7 +253,7 @@ class PPO:
         self.steps = 0
         self.episodes = 0
         self._episode = np.arange(config.num_envs)
-        self._obs, _ = envs.reset(seed=seed)
+        self._obs, _ = envs.reset(seed=seed if env_seed is None else env_seed)
 
     def collect(self) -> Rollout:
         """Step every env ``num_steps`` times with the current stochastic policy."""

@@ -119,7 +119,8 @@ class StateShaper:
 
     ``insert_slot``: joint slots (int or tuple) or 'random' (a slot re-drawn for each episode).
     ``insert_value``: a constant, 'fixed-random' (one U(0, 1) value drawn per run) or 'random'
-    (U(0, 1) drawn per state). Random draws come from ``seed``; nothing uses global RNG state.
+    (U(0, 1) drawn per state). Random draws come from ``seed`` (a run's ``shaping`` stream); nothing
+    uses global RNG state.
     """
 
     expert_joints: int
@@ -131,7 +132,7 @@ class StateShaper:
     def __post_init__(self) -> None:
         self._slots = resolve_slots(self.insert_slot, self.expert_joints, self.agent_joints)
         value = check_value(self.insert_value)
-        self._rng = np.random.default_rng([self.seed, 0x5A9E])
+        self._rng = np.random.default_rng(self.seed)
         k = self.expert_joints - self.agent_joints
         self._table = np.stack([np.sort(self._rng.choice(self.expert_joints, size=k, replace=False)) + 1
                                 for _ in range(RANDOM_SLOT_TABLE)]) if self._slots == "random" else None
