@@ -48,3 +48,16 @@ def tiny_copy(tiny_results, tmp_path):
     """A private copy of the session's tiny results folder."""
     import shutil
     return Path(shutil.copytree(tiny_results, tmp_path / "results"))
+
+
+def kill_at_call(monkeypatch, cls: type, name: str, n: int) -> None:
+    """Make ``cls.name`` raise KeyboardInterrupt at its n-th call (a run killed there); undo with monkeypatch.undo()."""
+    real, calls = getattr(cls, name), {"n": 0}
+
+    def dying(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(cls, name, dying)

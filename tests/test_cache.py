@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import TINY_BUDGET
+from conftest import TINY_BUDGET, kill_at_call
 
 from xdimlib import cache, runs
 from xdimlib.ail import AILConfig, AILTrainer
@@ -143,21 +143,12 @@ def test_damaged_demonstrations_and_experts_are_moved_aside_and_remade(tiny_copy
 
 
 def test_resume_drops_a_partial_last_metrics_row_and_reports_it(tiny_copy, monkeypatch, capsys):
-    calls = {"n": 0}
-    real = AILTrainer.iterate
-
-    def dying(self):
-        calls["n"] += 1
-        if calls["n"] == 4:
-            raise KeyboardInterrupt
-        return real(self)
-
     config = dataclasses.replace(CONFIG, steps=2000)
     inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
-    monkeypatch.setattr(AILTrainer, "iterate", dying)
+    kill_at_call(monkeypatch, AILTrainer, "iterate", 4)
     with pytest.raises(KeyboardInterrupt):
         runs.run_imitation(config, inputs, tiny_copy, progress=False)
-    monkeypatch.setattr(AILTrainer, "iterate", real)
+    monkeypatch.undo()
     metrics = runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "metrics.csv"
     with open(metrics, "a") as f:
         f.write("0.5,1.2")  # a crash mid-append

@@ -26,7 +26,7 @@ def test_baselines_on_two_joints():
     assert zero.ret == pytest.approx(zero.ret_dist)
     assert rand.ret < zero.ret  # random actions pay ≈ 33 in control cost alone
     assert -40 < rand.ret_ctrl < -25
-    assert 0.0 <= rand.success_rate <= 1.0 and zero.final_distance > 0.05
+    assert rand.success_rate < 0.1 and zero.success_rate < 0.1 and zero.final_distance > 0.05
 
 
 def test_return_splits_into_distance_and_control():

@@ -4,6 +4,7 @@ import pickle
 import numpy as np
 import pytest
 import torch
+from conftest import kill_at_call
 
 from xdimlib.experts import ExpertConfig, load_demos, load_expert, make_demos, train_expert
 from xdimlib.ppo import PPO, PPOConfig
@@ -36,20 +37,11 @@ def test_killed_and_resumed_run_reaches_the_same_end(tmp_path, monkeypatch):
     straight = tmp_path / "straight"
     train_expert(TINY, straight, progress=False)
 
-    calls = {"n": 0}
-    real_update = PPO.update
-
-    def dying_update(self, rollout, rewards):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt  # killed after the checkpoint at 800 steps
-        return real_update(self, rollout, rewards)
-
     killed = tmp_path / "killed"
-    monkeypatch.setattr(PPO, "update", dying_update)
+    kill_at_call(monkeypatch, PPO, "update", 3)  # killed after the checkpoint at 800 steps
     with pytest.raises(KeyboardInterrupt):
         train_expert(TINY, killed, progress=False)
-    monkeypatch.setattr(PPO, "update", real_update)
+    monkeypatch.undo()
     assert load_checkpoint(killed / "checkpoint.pt")["trainer"]["ppo"]["steps"] == 800
     final = train_expert(TINY, killed, progress=False)
     assert final["steps"] == TINY.total_steps

@@ -23,9 +23,18 @@ def _curves() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_learning_curves_group_by_joint_pair(tmp_path):
+def test_learning_curves_group_by_joint_pair(tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
     paths = plots.learning_curves(_curves(), tmp_path, "04_table4_joint_counts", "quick", "curves",
                                   ("method", "expert_joints", "agent_joints"))
     assert [p.name for p in paths] == ["curves.png", "curves.pdf"]
     img = matplotlib.image.imread(paths[0])
     assert img.ndim == 3 and float(np.std(img)) > 0.01
+    ratio_random, ratio_zero, distance = figures[0].axes  # one action prior: one row of three panels
+    labels = [t.get_text() for t in distance.get_legend().get_texts()]
+    assert labels == ["AIRL+StateShaping, 3 → 2 joints", "AIRL+StateShaping, 4 → 3 joints"]
+    line = ratio_zero.get_lines()[0]  # 3 → 2, mean over both seeds: (ret − zero) / (expert − zero)
+    np.testing.assert_allclose(line.get_xdata(), [0, 100, 200])
+    np.testing.assert_allclose(line.get_ydata(), [(-15.0 + s / 50 + 12) / 8 for s in (0, 100, 200)])
+    np.testing.assert_allclose(distance.get_lines()[1].get_ydata(), [0.2, 0.15, 0.1])

@@ -6,7 +6,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_BUDGET
+from conftest import TINY_BUDGET, kill_at_call
 
 from xdimlib import methods, runs, sweeps, tables
 from xdimlib.ail import AILConfig, AILTrainer
@@ -111,19 +111,10 @@ def test_interrupted_imitation_resumes_bit_identical(tiny_copy, monkeypatch):
     reference_state = _state_tensors(load_checkpoint(d / "final.pt"))
     # the same training under another key, killed after its checkpoint at 1200 steps, then resumed
     killed = dataclasses.replace(config, curve_points=10)  # another key, the same training
-    calls = {"n": 0}
-    real = AILTrainer.iterate
-
-    def dying(self):
-        calls["n"] += 1
-        if calls["n"] == 4:
-            raise KeyboardInterrupt
-        return real(self)
-
-    monkeypatch.setattr(AILTrainer, "iterate", dying)
+    kill_at_call(monkeypatch, AILTrainer, "iterate", 4)
     with pytest.raises(KeyboardInterrupt):
         imitate(killed, tiny_copy)
-    monkeypatch.setattr(AILTrainer, "iterate", real)
+    monkeypatch.undo()
     dk = runs.imitation_dir(killed, TINY_BUDGET, tiny_copy)
     assert (dk / "checkpoint.pt").exists() and not (dk / "final.json").exists()
     final = imitate(killed, tiny_copy)

@@ -178,13 +178,18 @@ def finished_imitation(config: AILConfig, budget: str, results: str | Path | Non
     return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(sidecar.get("sha256")))
 
 
+def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | None) -> dict:
+    final = finished_imitation(config, budget, results)
+    if final is None:
+        raise FileNotFoundError(f"run {imitation_dir(config, budget, results)} has not finished: run the sweep first")
+    return final
+
+
 def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
     """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …"""
     rows = []
     for c in configs:
-        final = finished_imitation(c, budget, results)
-        if final is None:
-            raise FileNotFoundError(f"run {imitation_dir(c, budget, results)} has not finished: run the sweep first")
+        final = _finished_or_raise(c, budget, results)
         rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"])})
     return pd.DataFrame(rows)
 
@@ -193,9 +198,7 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
     """The metrics CSVs of ``configs`` stacked, with method, seed and the run's reference returns."""
     frames = []
     for c in configs:
-        final = finished_imitation(c, budget, results)
-        if final is None:
-            raise FileNotFoundError(f"run {imitation_dir(c, budget, results)} has not finished: run the sweep first")
+        final = _finished_or_raise(c, budget, results)
         df = pd.DataFrame(read_metrics(imitation_dir(c, budget, results) / "metrics.csv"))
         df["method"], df["seed"], df["action_prior"] = c.method, c.seed, c.action_prior
         df["expert_joints"], df["agent_joints"] = c.expert_joints, c.agent_joints
