@@ -131,7 +131,7 @@ def test_invalid_configs_fail_before_training():
         AILConfig(steps=0).validate()
     with pytest.raises(ValueError, match="curve_points must be a positive integer"):
         AILConfig(curve_points=0).validate()
-    with pytest.raises(ValueError, match="negatives must be one of sa, got 'se'"):
+    with pytest.raises(ValueError, match="negatives must be one of sa, ta, sa\\+ta, got 'se'"):
         AILConfig(negatives="se").validate()
     with pytest.raises(ValueError, match="attention needs a shared extractor"):
         AILConfig(method="airl+cca", attention=True).validate()
@@ -191,3 +191,28 @@ def test_registry_lists_labels_and_names_bad_parts():
         parse_method("gail+magic")
     with pytest.raises(ValueError, match="unknown method 'gail\\+cca\\+mmd'"):
         parse_method("gail+cca+mmd")  # aligners need a shared extractor
+
+
+@pytest.mark.parametrize("method, negatives, trains_sa", [
+    ("gail+common", "ta", False), ("airl+shaping", "ta", False), ("gail+shaping", "sa+ta", True),
+    ("gail+shaping+dann", "ta", True), ("airl+cca", "ta", True), ("airl+shaping", "sa", True)])
+def test_the_discriminators_negatives_and_who_is_trained(rng, monkeypatch, method, negatives, trains_sa):
+    config = AILConfig(method=method, negatives=negatives, insert_value="on-manifold", steps=800, ppo=SMALL_PPO)
+    trainer = AILTrainer(config, *_demos(rng))
+    seen = []
+    real = Discriminator.logits
+
+    def spy(self, x, x_next, log_pi, agent):
+        seen.append((agent, bool(log_pi.abs().sum() > 0)))
+        return real(self, x, x_next, log_pi, agent)
+
+    monkeypatch.setattr(Discriminator, "logits", spy)
+    row = trainer.iterate()
+    assert (trainer.sa is not None) == trains_sa and trainer.env_steps == (800 if trains_sa else 400)
+    assert np.isnan(row["sa_return"]) != trains_sa
+    d_steps = config.disc.steps
+    scored = {agent for agent, _ in seen[:d_steps * (1 + len(negatives.split("+")))]}
+    assert scored == {"se", *negatives.split("+")}
+    # AIRL's −log π term only where π_SA generates every negative (it cannot score SE's actions otherwise)
+    uses_log_pi = method.startswith("airl") and negatives == "sa"
+    assert {with_log_pi for agent, with_log_pi in seen if agent in ("se", "sa")} <= {uses_log_pi}

@@ -144,3 +144,9 @@ def test_sweep_runs_on_any_executor_and_skips_finished_runs(tiny_copy, monkeypat
         sweeps.run_sweep([AILConfig(method="nope")], TINY_BUDGET, tiny_copy)
     with pytest.raises(ValueError, match="jobs must be a positive integer, got 0"):
         sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, jobs=0)
+
+
+def test_ta_negatives_train_no_source_agent(tiny_copy):
+    final = imitate(small("gail+common", negatives="ta", steps=800, action_prior=1.0), tiny_copy)
+    assert final["negatives"] == "ta" and final["steps"] == final["env_steps"] == 800
+    assert np.isnan(final["sa_ret"]) and np.isfinite(final["ta_ret"]) and np.isfinite(final["ratio_zero"])

@@ -106,3 +106,14 @@ def test_errors_name_the_parameter():
         shape_state(s, 3, 2, slots=(1, 2))
     with pytest.raises(ValueError, match="slots must lie in 1..3"):
         shape_state(s, 3, 2, slots=(0,))
+
+
+def test_on_manifold_shaping_inserts_a_joint_at_rest():
+    obs, _ = ReacherEnv(2).reset(seed=3)
+    layout = StateLayout(3)
+    for shaped in (StateShaper(3, 2, insert_slot=2, insert_value="on-manifold")(obs),
+                   StateShaper(3, 2, insert_slot=2, insert_value="on-manifold")(torch.as_tensor(obs)).numpy()):
+        np.testing.assert_array_equal(shaped[layout.joint(2)], [1.0, 0.0, 0.0])  # cos θ2, sin θ2, θ̇2
+        np.testing.assert_array_equal(shaped[layout.joint(1)], obs[StateLayout(2).joint(1)])
+        np.testing.assert_array_equal(shaped[layout.joint(3)], obs[StateLayout(2).joint(2)])
+        np.testing.assert_array_equal(shaped[layout.common], obs[StateLayout(2).common])

@@ -19,7 +19,7 @@ def test_ci95_is_student_t():
 def _runs(**extra):
     rows = []
     for seed, ret in enumerate((-10.0, -11.0, -12.0)):
-        rows.append({"method": "airl+shaping", "action_prior": 0.0, "seed": seed, "ta_ret": ret,
+        rows.append({"method": "airl+shaping", "action_prior": 0.0, "negatives": "sa", "seed": seed, "ta_ret": ret,
                      "ratio_random": (ret + 44) / 40, "ratio_zero": (ret + 12) / 8, "ta_final_distance": 0.2,
                      "ta_success_rate": 0.0, "wall_time_s": 100.0, **extra})
     return pd.DataFrame(rows)

@@ -26,12 +26,13 @@ from torch import nn
 from .envs import BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
-from .ppo import PPO, PPOConfig, policy_fn
+from .ppo import PPO, PPOConfig, Rollout, policy_fn
 from .seeds import IMITATION_STREAMS, streams, torch_seeded
 from .shaping import SlotSpec, ValueSpec, check_value, resolve_slots
 
-NEGATIVES = ("sa",)
-"""Whose transitions the discriminator learns as its negatives: the source agent's (the paper's scheme)."""
+NEGATIVES = ("sa", "ta", "sa+ta")
+"""Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond
+the paper: D then scores the states TA reaches, not an extrapolation from SA's), or both."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,11 +172,30 @@ def _flat(a: np.ndarray | torch.Tensor) -> torch.Tensor:
     return a.reshape(-1, a.shape[-1]) if a.ndim == 3 else a.reshape(-1)
 
 
-class AILTrainer:
-    """SA and TA PPO learners and the discriminator; :meth:`iterate` runs one round of all three.
+@dataclasses.dataclass(frozen=True)
+class Transitions:
+    """One agent's transitions of an iteration, prepared for the extractor and flat: what D and the rewards read."""
 
-    It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env steps (the schedule's
-    clock), ``env_steps`` both agents'.
+    agent: AgentName
+    s: torch.Tensor
+    s_next: torch.Tensor
+    log_pi: torch.Tensor
+    """log π(a|s) under the policy that acted."""
+
+    @classmethod
+    def of(cls, rollout: Rollout, agent: AgentName, extractor) -> "Transitions":
+        episode = rollout.episode if agent == "ta" else None
+        return cls(agent, _flat(extractor.prepare(rollout.obs, agent, episode)),
+                   _flat(extractor.prepare(rollout.next_obs, agent, episode)), _flat(rollout.log_probs))
+
+
+class AILTrainer:
+    """TA's (and, where a term needs it, SA's) PPO learner and the discriminator; :meth:`iterate` runs one round.
+
+    SA is trained only where a term of the method needs it: as the discriminator's negatives, for an
+    aligner (SA's features against TA's) or for an extractor fitted on SA/TA pairs; otherwise no SA
+    env steps are taken. It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env
+    steps (the schedule's clock), ``env_steps`` all agents'.
     """
 
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")
@@ -183,13 +203,20 @@ class AILTrainer:
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray):
         config.validate()
         self.config = config
+        method = config.components
         L, M, K = config.expert_joints, config.agent_joints, config.ppo.num_envs
         if demos_obs.shape[-1] != StateLayout(L).dim:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
+        self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
+        needs_sa = "sa" in self.negatives or method.aligner is not None or method.extractor.paired
+        # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
+        # score L-joint actions, so with TA among the negatives the logit is f alone (state-only AIRL)
+        self.use_log_pi = method.head.uses_log_pi and self.negatives == ("sa",)
         seeds = streams(config.seed, IMITATION_STREAMS)
         # one env stream for SA and TA: env k of both sees the same targets, so rollouts pair up in time
-        self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, seeds["sa"], config.steps, env_seed=seeds["envs"])
+        self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, seeds["sa"], config.steps,
+                      env_seed=seeds["envs"]) if needs_sa else None
         self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
         self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
         self.se_actions = _flat(demos_actions).float()
@@ -204,32 +231,34 @@ class AILTrainer:
 
     @property
     def env_steps(self) -> int:
-        return self.sa.steps + self.ta.steps
+        return self.ta.steps + (self.sa.steps if self.sa else 0)
 
-    def _update_discriminator(self, sa_s: torch.Tensor, sa_next: torch.Tensor, sa_logp: torch.Tensor,
-                              ta_next: torch.Tensor) -> dict[str, float]:
-        """``disc.steps`` minibatch steps of the logistic loss (SE is one, SA zero) plus the aligner's term,
-        on the agents' prepared states (flat)."""
-        c, disc = self.config.disc, self.disc
-        airl = disc.head.uses_log_pi
-        se_logp = torch.as_tensor(self.sa.log_prob_of(self.se_obs.numpy(), self.se_actions.numpy())) if airl else None
+    def _update_discriminator(self, sa: Transitions | None, ta: Transitions) -> dict[str, float]:
+        """``disc.steps`` minibatch steps of the logistic loss (SE is one, the negatives zero, the negatives'
+        terms averaged) plus the aligner's term."""
+        c, disc, use_log_pi = self.config.disc, self.disc, self.use_log_pi
+        se_logp = (torch.as_tensor(self.sa.log_prob_of(self.se_obs.numpy(), self.se_actions.numpy()))
+                   if use_log_pi else None)
+        negatives = [sa if agent == "sa" else ta for agent in self.negatives]
         stats = {k: float("nan") for a in ALIGNERS.values() for k in a.stats}
-        n_sa, n_se = sa_s.shape[0], self.se_obs.shape[0]
-        b = min(c.batch_size, n_sa)
+        n_se, b = self.se_obs.shape[0], min(c.batch_size, ta.s.shape[0])
+        zero = torch.zeros(b)
         for _ in range(c.steps):
-            i_sa = torch.randint(n_sa, (b,), generator=self.generator)
+            index = [torch.randint(t.s.shape[0], (b,), generator=self.generator) for t in negatives]
             i_se = torch.randint(n_se, (b,), generator=self.generator)
-            zero = torch.zeros(b)
-            logit_se = disc.logits(self.se_obs[i_se], self.se_next[i_se], se_logp[i_se] if airl else zero, "se")
-            logit_sa = disc.logits(sa_s[i_sa], sa_next[i_sa], sa_logp[i_sa] if airl else zero, "sa")
-            loss = (F.binary_cross_entropy_with_logits(logit_se, torch.ones(b))
-                    + F.binary_cross_entropy_with_logits(logit_sa, torch.zeros(b)))
+            logit_se = disc.logits(self.se_obs[i_se], self.se_next[i_se], se_logp[i_se] if use_log_pi else zero, "se")
+            logits = [disc.logits(t.s[i], t.s_next[i], t.log_pi[i] if use_log_pi else zero, t.agent)
+                      for t, i in zip(negatives, index)]
+            loss = F.binary_cross_entropy_with_logits(logit_se, torch.ones(b)) + sum(
+                F.binary_cross_entropy_with_logits(logit, torch.zeros(b)) for logit in logits) / len(logits)
             stats.update(disc_loss=loss.item(), acc_expert=float((logit_se > 0).float().mean()),
-                         acc_agent=float((logit_sa < 0).float().mean()))
+                         acc_agent=float(torch.cat(logits).lt(0).float().mean()))
             if disc.aligner is not None:
-                i_ta = torch.randint(ta_next.shape[0], (b,), generator=self.generator)
-                align, align_stats = disc.aligner.loss(disc.extractor.features(sa_next[i_sa], "sa"),
-                                                       disc.extractor.features(ta_next[i_ta], "ta"))
+                i_sa = (index[self.negatives.index("sa")] if "sa" in self.negatives
+                        else torch.randint(sa.s.shape[0], (b,), generator=self.generator))
+                i_ta = torch.randint(ta.s.shape[0], (b,), generator=self.generator)
+                align, align_stats = disc.aligner.loss(disc.extractor.features(sa.s_next[i_sa], "sa"),
+                                                       disc.extractor.features(ta.s_next[i_ta], "ta"))
                 loss = loss + align
                 stats.update(align_stats)
             if not torch.isfinite(loss):
@@ -240,27 +269,32 @@ class AILTrainer:
             disc.optimizer.step()
         return stats
 
-    def iterate(self) -> dict[str, float]:
-        """One round: both agents collect, the extractor fits, the discriminator updates, both agents update."""
-        cfg, extractor = self.config, self.disc.extractor
-        sa, ta = self.sa.collect(), self.ta.collect()
-        sa_s, sa_next = extractor.prepare(sa.obs, "sa"), extractor.prepare(sa.next_obs, "sa")
-        ta_s, ta_next = extractor.prepare(ta.obs, "ta", ta.episode), extractor.prepare(ta.next_obs, "ta", ta.episode)
-        stats = extractor.fit(sa, ta, self.generator)
-        stats.update(self._update_discriminator(_flat(sa_s), _flat(sa_next), _flat(sa.log_probs), _flat(ta_next)))
+    def _rewards(self, t: Transitions, rollout: Rollout) -> np.ndarray:
+        """The learned reward of an agent's transitions (plus the action prior), shaped (T, K)."""
         with torch.no_grad():
-            shape = sa.env_rewards.shape
-            r_sa = self.disc.reward(_flat(sa_s), _flat(sa_next), _flat(sa.log_probs), "sa")
-            r_ta = self.disc.reward(_flat(ta_s), _flat(ta_next), torch.zeros(ta.num_transitions), "ta")
-            r_sa, r_ta = r_sa.numpy().reshape(shape).astype(np.float64), r_ta.numpy().reshape(shape).astype(np.float64)
-        if cfg.action_prior:
-            r_sa, r_ta = r_sa + cfg.action_prior * sa.reward_ctrl, r_ta + cfg.action_prior * ta.reward_ctrl
-        self.sa.update(sa, r_sa)
+            log_pi = t.log_pi if self.use_log_pi else torch.zeros_like(t.log_pi)
+            r = self.disc.reward(t.s, t.s_next, log_pi, t.agent).numpy().reshape(rollout.env_rewards.shape)
+        return r.astype(np.float64) + self.config.action_prior * rollout.reward_ctrl
+
+    def iterate(self) -> dict[str, float]:
+        """One round: the agents collect, the extractor fits, the discriminator updates, the agents update."""
+        extractor = self.disc.extractor
+        sa = self.sa.collect() if self.sa else None
+        ta = self.ta.collect()
+        t_sa = Transitions.of(sa, "sa", extractor) if sa else None
+        t_ta = Transitions.of(ta, "ta", extractor)
+        stats = extractor.fit(sa, ta, self.generator)
+        stats.update(self._update_discriminator(t_sa, t_ta))
+        r_ta = self._rewards(t_ta, ta)
         self.ta.update(ta, r_ta)
+        stats.update(sa_return=float("nan"), sa_learned_reward=float("nan"))
+        if sa is not None:
+            r_sa = self._rewards(t_sa, sa)
+            self.sa.update(sa, r_sa)
+            stats.update(sa_return=sa.mean_episode_return(), sa_learned_reward=float(r_sa.mean()))
         self.iteration += 1
-        stats.update(step=self.steps, sa_return=sa.mean_episode_return(),
-                     ta_return=ta.mean_episode_return(), ta_final_distance=float(ta.distance[-1].mean()),
-                     sa_learned_reward=float(r_sa.mean()), ta_learned_reward=float(r_ta.mean()))
+        stats.update(step=self.steps, ta_return=ta.mean_episode_return(),
+                     ta_final_distance=float(ta.distance[-1].mean()), ta_learned_reward=float(r_ta.mean()))
         att = extractor.attention_weights()
         if att is not None:
             stats.update({f"att[{n}]": float(a) for n, a in zip(extractor.input_names(), att)})
@@ -276,11 +310,12 @@ class AILTrainer:
                 "acc": f"{row['acc_expert']:.2f}/{row['acc_agent']:.2f}"}
 
     def state_dict(self) -> dict:
-        return {"sa": self.sa.state_dict(), "ta": self.ta.state_dict(), "disc": self.disc.state_dict(),
+        return {"sa": self.sa.state_dict() if self.sa else {}, "ta": self.ta.state_dict(), "disc": self.disc.state_dict(),
                 "generator": self.generator.get_state(), "iteration": self.iteration}
 
     def load_state_dict(self, state: dict) -> None:
-        self.sa.load_state_dict(state["sa"])
+        if self.sa:
+            self.sa.load_state_dict(state["sa"])
         self.ta.load_state_dict(state["ta"])
         self.disc.load_state_dict(state["disc"])
         self.generator.set_state(state["generator"])

@@ -6,6 +6,9 @@ import argparse
 import dataclasses
 import sys
 
+from .ail import NEGATIVES
+from .shaping import VALUE_NAMES
+
 
 def _bench_envs(args: argparse.Namespace) -> None:
     from .bench import bench_envs, print_envs
@@ -57,12 +60,13 @@ def _parse_slot(text: str):
 
 
 def _parse_value(text: str):
-    if text in ("random", "fixed-random"):
+    if text in VALUE_NAMES:
         return text
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--insert-value must be a number, 'fixed-random' or 'random': {text!r}")
+        raise argparse.ArgumentTypeError(f"--insert-value must be a number or one of {', '.join(VALUE_NAMES)}: "
+                                         f"{text!r}")
 
 
 def _imitate(args: argparse.Namespace) -> None:
@@ -70,7 +74,7 @@ def _imitate(args: argparse.Namespace) -> None:
     from .runs import imitation_dir, imitation_inputs, run_imitation
     config = imitation_config(args.budget, args.method, args.seed, expert_joints=args.expert_joints,
                               agent_joints=args.agent_joints, insert_slot=args.insert_slot,
-                              insert_value=args.insert_value, attention=args.attention,
+                              insert_value=args.insert_value, attention=args.attention, negatives=args.negatives,
                               action_prior=args.action_prior)
     if args.steps is not None:
         config = dataclasses.replace(config, steps=args.steps)
@@ -144,7 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--expert-joints", type=int, default=3)
     im.add_argument("--agent-joints", type=int, default=2)
     im.add_argument("--insert-slot", type=_parse_slot, default=1, help="1|2|3|...|random, or a comma list")
-    im.add_argument("--insert-value", type=_parse_value, default=0.0, help="a number, fixed-random or random")
+    im.add_argument("--insert-value", type=_parse_value, default=0.0,
+                    help="a number, fixed-random, random or on-manifold (a joint at θ = 0)")
+    im.add_argument("--negatives", choices=NEGATIVES, default="sa",
+                    help="the discriminator's negatives: sa (the paper), ta (TA's own transitions) or both")
     im.add_argument("--attention", action="store_true", help="learn the attention vector (eq. 16-17)")
     im.add_argument("--action-prior", type=float, default=0.0, help="c of the -c*sum(a^2) added to learned rewards")
     im.add_argument("--steps", type=int, default=None, help="env steps per agent (default: the budget's)")

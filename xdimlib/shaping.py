@@ -21,6 +21,11 @@ from .envs import StateLayout, check_num_joints
 Array = Union[np.ndarray, torch.Tensor]
 SlotSpec = Union[int, tuple[int, ...], str]
 ValueSpec = Union[float, str]
+GroupValues = tuple[float, float, float]
+"""One inserted value per per-joint group: (cos, sin, vel)."""
+ON_MANIFOLD: GroupValues = (1.0, 0.0, 0.0)
+"""A joint a real arm can have (θ = 0, at rest): the ``insert_value='on-manifold'`` option."""
+VALUE_NAMES = ("random", "fixed-random", "on-manifold")
 RANDOM_SLOT_TABLE = 4096
 """'random' slots are drawn once per run into a table indexed by episode id modulo this size."""
 
@@ -50,33 +55,34 @@ def resolve_slots(insert_slot: SlotSpec, expert_joints: int, agent_joints: int) 
 
 
 def check_value(insert_value: ValueSpec) -> ValueSpec:
-    if insert_value in ("random", "fixed-random"):
+    if insert_value in VALUE_NAMES:
         return insert_value
-    if isinstance(insert_value, str) or not isinstance(insert_value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"insert_value must be a number, 'fixed-random' or 'random', got {insert_value!r}")
+    if isinstance(insert_value, (str, bool)) or not isinstance(insert_value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"insert_value must be a number, 'fixed-random', 'random' or 'on-manifold', "
+                         f"got {insert_value!r}")
     if not math.isfinite(insert_value):
         raise ValueError(f"insert_value must be finite, got {insert_value!r}")
     return float(insert_value)
 
 
 def gather_index(slots: np.ndarray, expert_joints: int, agent_joints: int) -> np.ndarray:
-    """Gather indices into ``[obs_M, v]`` that build the L-joint state, per row of ``slots``.
+    """Gather indices into ``[obs_M, v_cos, v_sin, v_vel]`` that build the L-joint state, per row of ``slots``.
 
     ``slots`` has shape (..., L − M) with one-based inserted slots; the result has shape
-    (..., 3L + 6) and points at column 3M + 6 (the appended v) for inserted slots.
+    (..., 3L + 6) and points at column 3M + 6 + g (the value appended for group g) for inserted slots.
     """
     L, M = expert_joints, agent_joints
     mask = np.zeros(slots.shape[:-1] + (L,), dtype=bool)
     np.put_along_axis(mask, slots - 1, True, axis=-1)
     rank = np.cumsum(~mask, axis=-1) - 1  # which of TA's joints fills each non-inserted slot
     v_col = 3 * M + 6
-    groups = [np.where(mask, v_col, g * M + rank) for g in range(3)]
+    groups = [np.where(mask, v_col + g, g * M + rank) for g in range(3)]
     common = np.broadcast_to(np.arange(3 * M, 3 * M + 6), slots.shape[:-1] + (6,))
     return np.concatenate(groups + [common], axis=-1)
 
 
 def shape_state(obs: Array, expert_joints: int, agent_joints: int, slots: Sequence[int] | np.ndarray,
-                value: float | Array = 0.0) -> Array:
+                value: float | Array | GroupValues = 0.0) -> Array:
     """Eq. (8)/(14): insert ``value`` at ``slots`` of each per-joint group of an M-joint state.
 
     Args:
@@ -85,7 +91,8 @@ def shape_state(obs: Array, expert_joints: int, agent_joints: int, slots: Sequen
         agent_joints: M ≤ L, the joints of ``obs``.
         slots: L − M one-based joint slots of the L layout, or an int array (..., L − M) giving
             each row its own slots.
-        value: the inserted constant, or an array (...) giving each row its own value.
+        value: the inserted constant, an array (...) giving each row its own value, or a tuple
+            (cos, sin, vel) of one constant per group (``ON_MANIFOLD`` inserts a joint at θ = 0).
 
     Returns:
         (..., 3L + 6) states of the same type as ``obs``.
@@ -103,12 +110,16 @@ def shape_state(obs: Array, expert_joints: int, agent_joints: int, slots: Sequen
         raise ValueError(f"slots must lie in 1..{L}, got {slots_arr.tolist()}")
     batch = obs.shape[:-1]
     idx = gather_index(slots_arr, L, M)
+    per_group = isinstance(value, tuple)
     if isinstance(obs, torch.Tensor):
-        v = torch.as_tensor(value, dtype=obs.dtype, device=obs.device).expand(batch).unsqueeze(-1)
+        v = torch.as_tensor(value, dtype=obs.dtype, device=obs.device)
+        v = v.expand(batch + (3,)) if per_group else v.expand(batch).unsqueeze(-1).expand(batch + (3,))
         ext = torch.cat([obs, v], dim=-1)
         index = torch.as_tensor(np.broadcast_to(idx, batch + idx.shape[-1:]).copy(), device=obs.device)
         return torch.gather(ext, -1, index)
-    v = np.broadcast_to(np.asarray(value, dtype=obs.dtype), batch)[..., None]
+    v = np.asarray(value, dtype=obs.dtype)
+    v = np.broadcast_to(v, batch + (3,)) if per_group else np.broadcast_to(np.broadcast_to(v, batch)[..., None],
+                                                                           batch + (3,))
     ext = np.concatenate([obs, v], axis=-1)
     return np.take_along_axis(ext, np.broadcast_to(idx, batch + idx.shape[-1:]), axis=-1)
 
@@ -118,8 +129,8 @@ class StateShaper:
     """Shapes a run's TA states with its slot and value settings (Tables II and III).
 
     ``insert_slot``: joint slots (int or tuple) or 'random' (a slot re-drawn for each episode).
-    ``insert_value``: a constant, 'fixed-random' (one U(0, 1) value drawn per run) or 'random'
-    (U(0, 1) drawn per state). Random draws come from ``seed`` (a run's ``shaping`` stream); nothing
+    ``insert_value``: a constant, 'fixed-random' (one U(0, 1) value drawn per run), 'random'
+    (U(0, 1) drawn per state) or 'on-manifold' (cos 1, sin 0, θ̇ 0: a joint at θ = 0, beyond the paper). Random draws come from ``seed`` (a run's ``shaping`` stream); nothing
     uses global RNG state.
     """
 
@@ -136,7 +147,12 @@ class StateShaper:
         k = self.expert_joints - self.agent_joints
         self._table = np.stack([np.sort(self._rng.choice(self.expert_joints, size=k, replace=False)) + 1
                                 for _ in range(RANDOM_SLOT_TABLE)]) if self._slots == "random" else None
-        self._value = float(self._rng.uniform()) if value == "fixed-random" else value
+        if value == "fixed-random":
+            self._value: ValueSpec | GroupValues = float(self._rng.uniform())
+        elif value == "on-manifold":
+            self._value = ON_MANIFOLD
+        else:
+            self._value = value
 
     def rng_state(self) -> str:
         """The draw state of the 'random' value (for checkpoints), as JSON."""

@@ -80,7 +80,7 @@ def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
     for name, label in (("expert", "Expert (PPO, true reward)"), ("random", "Random agent"),
                         ("zero", "Zero action (do nothing)")):
         ret = refs[name]
-        out.append({"label": f"{label}, {joints} joints", "action_prior": "—", "seeds": 1,
+        out.append({"label": f"{label}, {joints} joints", "action_prior": "—", "negatives": "—", "seeds": 1,
                     "return_mean": ret, "return_ci95": float("nan"),
                     "ratio_random_mean": (ret - refs["random"]) / (refs["expert"] - refs["random"]),
                     "ratio_random_ci95": float("nan"),
@@ -102,7 +102,8 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
     for r in rows:
         p_ret, p_ratio = paper(r)
         table.append({
-            "Method": r["label"], "Action prior c": r["action_prior"], "Seeds": r["seeds"],
+            "Method": r["label"], "Action prior c": r["action_prior"], "Negatives": r["negatives"],
+            "Seeds": r["seeds"],
             "Return": _fmt(r["return_mean"], r["return_ci95"]), "Paper return": _paper(p_ret),
             "Ratio (random) %": _fmt(r["ratio_random_mean"], r["ratio_random_ci95"], 100, 1),
             "Paper ratio %": _paper(p_ratio, 1),
@@ -116,7 +117,9 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
     lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in md.itertuples(index=False)]
     lines += ["", "Mean ± 95% t-interval over seeds; ratios are eq. (15) with the random agent (the paper's) and "
               "the zero-action policy as baseline; success: final fingertip–target distance < 0.02; "
-              "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper)."]
+              "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper); "
+              "negatives: the discriminator's negatives, sa = the source agent (the paper), ta = the target "
+              "agent's own transitions (beyond the paper)."]
     text = "\n".join(lines) + "\n"
     (out_dir / f"{name}.md").write_text(text)
     csv = pd.DataFrame([{k: v for k, v in r.items() if k != "paper_key"} | dict(zip(("paper_return", "paper_ratio"),
@@ -141,7 +144,7 @@ def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper
 
 def table1_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
     """Baselines, then one row per (method, action prior), 3 → 2 joints."""
-    return baseline_rows(refs, 2) + _rows(df, ["method", "action_prior"], lambda r: method_label(r["method"]),
+    return baseline_rows(refs, 2) + _rows(df, ["method", "action_prior", "negatives"], lambda r: method_label(r["method"]),
                                           lambda r: r["method"])
 
 
@@ -159,7 +162,7 @@ def table1_paper(row: dict) -> tuple[float | None, float | None]:
 
 def table2_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
     return baseline_rows(refs, 2) + _rows(
-        df, ["insert_slot", "action_prior"],
+        df, ["insert_slot", "action_prior", "negatives"],
         lambda r: "Random" if r["insert_slot"] == "random" else f"Joint {r['insert_slot']}",
         lambda r: r["insert_slot"])
 
@@ -169,8 +172,9 @@ def table2_paper(row: dict) -> tuple[float | None, float | None]:
 
 
 def table3_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
-    names = {"0.0": "0", "fixed-random": "Fixed random (one U(0,1) per run)", "random": "Random (U(0,1) per state)"}
-    return baseline_rows(refs, 2) + _rows(df, ["insert_value", "action_prior"], lambda r: names[r["insert_value"]],
+    names = {"0.0": "0", "fixed-random": "Fixed random (one U(0,1) per run)", "random": "Random (U(0,1) per state)",
+             "on-manifold": "On-manifold (a joint at θ = 0; beyond paper)"}
+    return baseline_rows(refs, 2) + _rows(df, ["insert_value", "action_prior", "negatives"], lambda r: names[r["insert_value"]],
                                           lambda r: r["insert_value"])
 
 
@@ -183,7 +187,7 @@ def table4_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -
 
     Only AIRL+StateShaping rows carry the paper's figure (its Table IV has no other method)."""
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
-    return rows + _rows(df, ["method", "expert_joints", "agent_joints", "action_prior"],
+    return rows + _rows(df, ["method", "expert_joints", "agent_joints", "action_prior", "negatives"],
                         lambda r: f"{method_label(r['method'])}, {r['expert_joints']} → {r['agent_joints']} joints",
                         lambda r: (r["expert_joints"], r["agent_joints"]) if r["method"] == "airl+shaping" else None)
 
