@@ -59,3 +59,12 @@ def test_table4_gives_paper_figures_to_the_papers_method_only():
     assert papers["GAIL+common dims (beyond paper), 4 → 2 joints"] == (None, None)
     assert papers["Expert (PPO, true reward), 2 joints"] == (-4.29, 100.0)
     assert [r["seeds"] for r in rows[3:]] == [3, 3]
+
+
+def test_table5_labels_every_beyond_the_paper_setting():
+    runs = pd.concat([_runs(expert_joints=3, agent_joints=2, insert_value="0.0").assign(method="gail+shaping+mmd"),
+                      _runs(expert_joints=3, agent_joints=2, insert_value="on-manifold", negatives="ta")
+                      .assign(method="gail+shaping")])
+    labels = [r["label"] for r in tables.table5_rows(runs, {2: REFS})[3:]]
+    assert labels == ["GAIL+StateShaping+MMD, sa negatives, 3 → 2 joints",
+                      "GAIL+StateShaping (beyond paper), ta negatives, on-manifold shaping, 3 → 2 joints"]

@@ -14,8 +14,10 @@ EXPECTED_ROWS = {
     "table2": len(ex.TABLE2_SLOTS) + 3,
     "table3": len(ex.TABLE3_VALUES) + 3,
     "table4": 2 * len(ex.TABLE4_JOINTS) + 3 * len({m for _, m in ex.TABLE4_JOINTS}),  # paper's method + best
+    "table5": len(ex.TABLE5_ROWS) * (len(ex.TABLE5_JOINTS) + 1) + 3 * len({m for _, m in ex.TABLE5_JOINTS}),
 }
-FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png")
+FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
+           "learning_curves_table5.png")
 
 
 def check_figures(directory: str | Path) -> list[str]:

@@ -45,3 +45,24 @@ def table4_configs(budget: str, seeds: int, action_prior: float = 0.0, method: s
 def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
     return [imitation_config(budget, "airl+shaping", s, attention=True, action_prior=action_prior)
             for s in range(seeds)]
+
+
+TABLE5_ROWS = (
+    ("gail+shaping+mmd", {}),
+    ("gail+common", {"negatives": "ta"}),
+    ("gail+common", {"negatives": "sa+ta"}),
+    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}),
+    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}),
+)
+"""Table V (beyond the paper): the best paper method of Table I at the default budget (GAIL+StateShaping+MMD
+with the action prior, by both ratios), then TA as the discriminator's negatives, told the common dims
+(``common``) or not told the layout (on-manifold shaping, alone and with DANN between SA and TA)."""
+TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
+
+
+def table5_configs(budget: str, seeds: int, action_prior: float = 1.0, without_prior: tuple = ((3, 2),)) -> list[AILConfig]:
+    """Every Table V row on every pair with the action prior, and on ``without_prior`` pairs without it;
+    the same hyperparameters (the defaults of every table) for every row."""
+    cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
+    return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
+            for L, M, c in cells for m, fields in TABLE5_ROWS for s in range(seeds)]

@@ -450,13 +450,17 @@ class Method:
     def paper(self) -> bool:
         return all(c.paper for c in (self.head, self.extractor, self.aligner) if c is not None)
 
-    @property
-    def label(self) -> str:
-        """The tables' name, e.g. 'AIRL+StateShaping+DANN', 'GAIL+common dims (beyond paper)'."""
+    def display(self, beyond_paper: bool = False) -> str:
+        """The tables' name, e.g. 'AIRL+StateShaping+DANN', 'GAIL+common dims (beyond paper)'; ``beyond_paper``
+        labels a paper method run with a setting the paper does not have."""
         text = self.extractor.label.format(head=self.head.label)
         if self.aligner is not None:
             text += f"+{self.aligner.label}"
-        return text if self.paper else f"{text} (beyond paper)"
+        return text if self.paper and not beyond_paper else f"{text} (beyond paper)"
+
+    @property
+    def label(self) -> str:
+        return self.display()
 
 
 def method_names() -> list[str]:
@@ -474,9 +478,9 @@ def parse_method(text: str) -> Method:
     raise ValueError(f"unknown method {text!r}; known methods: {', '.join(method_names())}")
 
 
-def method_label(text: str) -> str:
+def method_label(text: str, beyond_paper: bool = False) -> str:
     """The tables' name of a method string (the string itself if the registry no longer knows it)."""
     try:
-        return parse_method(text).label
+        return parse_method(text).display(beyond_paper)
     except ValueError:
         return text

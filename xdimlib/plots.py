@@ -53,7 +53,7 @@ def attention_figure(curves: pd.DataFrame, out_dir: str | Path, notebook: str, b
 
 def curve_label(key: dict) -> str:
     """A legend entry for one group of runs: the method's table name and, where grouped by them, the joint counts."""
-    parts = [method_label(key["method"])] if "method" in key else []
+    parts = [method_label(key["method"], key.get("negatives", "sa") != "sa")] if "method" in key else []
     if "expert_joints" in key and "agent_joints" in key:
         parts.append(f"{key['expert_joints']} → {key['agent_joints']} joints")
     return ", ".join(parts + [f"{k} {v}" for k, v in key.items() if k not in ("method", "expert_joints", "agent_joints")])

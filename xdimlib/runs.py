@@ -201,7 +201,7 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
     for c in configs:
         final = _finished_or_raise(c, budget, results)
         df = pd.DataFrame(read_metrics(imitation_dir(c, budget, results) / "metrics.csv"))
-        df["method"], df["seed"], df["action_prior"] = c.method, c.seed, c.action_prior
+        df["method"], df["seed"], df["action_prior"], df["negatives"] = c.method, c.seed, c.action_prior, c.negatives
         df["expert_joints"], df["agent_joints"] = c.expert_joints, c.agent_joints
         for k in ("ref_expert", "ref_random", "ref_zero"):
             df[k] = final[k]

@@ -201,6 +201,23 @@ def table4_paper(row: dict) -> tuple[float | None, float | None]:
     return _paper_of(row, {})
 
 
+def table5_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
+    """Table V (beyond the paper): one row per (method, negatives, inserted value, L, M, action prior);
+    baselines for every agent body. The paper has no such rows: its columns stay empty."""
+    def label(r: dict) -> str:
+        value = ", on-manifold shaping" if r["insert_value"] == "on-manifold" else ""
+        beyond = r["negatives"] != "sa" or bool(value)
+        return (f"{method_label(r['method'], beyond)}, {r['negatives']} negatives{value}, "
+                f"{r['expert_joints']} → {r['agent_joints']} joints")
+    rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
+    return rows + _rows(df, ["method", "negatives", "insert_value", "expert_joints", "agent_joints", "action_prior"],
+                        label, lambda r: None)
+
+
+def table5_paper(row: dict) -> tuple[float | None, float | None]:
+    return table4_paper(row)
+
+
 def write_frame(df: pd.DataFrame, out_dir: str | Path, name: str, notebook: str, budget: str, title: str,
                 digits: int = 3) -> None:
     """A plain results frame as Markdown and CSV, each starting with the line saying what generated it."""
