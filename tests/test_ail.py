@@ -5,6 +5,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from xdimlib import methods
 from xdimlib.ail import AILConfig, AILTrainer, Discriminator
 from xdimlib.envs import StateLayout
 from xdimlib.methods import airl_logit, cca, grad_reverse, mmd2, parse_method
@@ -216,3 +217,33 @@ def test_the_discriminators_negatives_and_who_is_trained(rng, monkeypatch, metho
     # AIRL's −log π term only where π_SA generates every negative (it cannot score SE's actions otherwise)
     uses_log_pi = method.startswith("airl") and negatives == "sa"
     assert {with_log_pi for agent, with_log_pi in seen if agent in ("se", "sa")} <= {uses_log_pi}
+
+
+def test_procrustes_recovers_a_rotation(rng):
+    a = rng.normal(size=(200, 4))
+    q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    np.testing.assert_allclose(methods.procrustes(a, a @ q), q, atol=1e-10)
+
+
+def test_fair_cca_variants_keep_the_feature_space(rng):
+    demos, turns = _demos(rng), {}
+    for method in ("gail+cca", "gail+cca-aligned", "gail+cca-once"):
+        trainer = AILTrainer(AILConfig(method=method, steps=2000, ppo=SMALL_PPO), *demos)
+        trainer.iterate()
+        ex = trainer.disc.extractor
+        old = ex.w_sa.numpy().astype(np.float64)
+        sa, ta = trainer.sa.collect(), trainer.ta.collect()
+        turns[method] = ex.fit(sa, ta, trainer.generator)["cca_turn"]
+        xs = ex.norm_sa(torch.as_tensor(sa.next_obs.reshape(-1, 15))).numpy().astype(np.float64)
+        xt = ex.norm_ta(torch.as_tensor(ta.next_obs.reshape(-1, 12))).numpy().astype(np.float64)
+        raw, new = cca(xs, xt, 12, AILConfig().disc.cca_reg)[0], ex.w_sa.numpy().astype(np.float64)
+        drift = lambda w: np.linalg.norm(xs @ w - xs @ old)  # noqa: E731
+        if method == "gail+cca":  # the paper's: a fresh basis every iteration
+            np.testing.assert_allclose(new, raw, rtol=1e-4, atol=1e-5)
+        elif method == "gail+cca-aligned":  # the fresh basis, rotated as close to the old features as it gets
+            np.testing.assert_allclose(new, raw @ methods.procrustes(xs @ raw, xs @ old), rtol=1e-4, atol=1e-5)
+            assert drift(new) < drift(raw)
+        else:
+            np.testing.assert_array_equal(new, old)
+    assert turns["gail+cca-aligned"] > turns["gail+cca"]
+    assert turns["gail+cca-once"] == pytest.approx(1.0)

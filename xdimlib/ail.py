@@ -1,11 +1,12 @@
 """Cross-dimension adversarial imitation (paper sections III–V, eq. (1)–(11), (16)–(17), Fig. 3).
 
-Three streams: the source expert's demonstrations D_SE (L joints), a source agent π_SA (L joints)
-and the agent π_TA (M ≤ L joints; the paper's "target agent"), both PPO learners trained concurrently. The method's
-feature extractor maps each agent's states to features; its head (GAIL or AIRL) discriminates SE
-from the negatives (SA, as in the paper) on those features; an optional aligner adds DANN or MMD
-between SA's and TA's features. TA has no expert: it is rewarded through the same head on its
-own features. The components live in ``methods``; this module assembles and trains them.
+Three streams: the source expert's demonstrations D_SE (L joints), the source agent π_SA (L joints)
+and TA, the paper's target agent π_TA (M ≤ L joints), both PPO learners trained concurrently. The
+method's feature extractor maps each agent's states to features; its head (GAIL or AIRL) tells SE
+from the negatives on those features (SA in the paper; TA's own transitions, or both, beyond it);
+an optional aligner adds DANN or MMD between SA's and TA's features. TA has no expert: it is
+rewarded through the same head on its own features. The components live in ``methods``; this
+module assembles and trains them.
 
 Rewards (paper section V): SA gets −log(1 − D) = softplus(logit) in both algorithms (the paper's
 choice; AIRL codes often use f − log π, but SA only generates the discriminator's negatives here,

@@ -246,9 +246,18 @@ class Common(SharedExtractor):
         return list(StateLayout.COMMON)
 
 
+def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The orthogonal R minimising ‖a R − b‖ (orthogonal Procrustes: R = U Vᵀ for a ᵀb = U S Vᵀ)."""
+    u, _, vt = np.linalg.svd(a.T @ b)
+    return u @ vt
+
+
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
-    time-aligned next states, refitted every iteration (ridge ``disc.cca_reg``)."""
+    time-aligned next states (ridge ``disc.cca_reg``), refitted every iteration as the paper's
+    baselines are. CCA defines its directions only up to sign and rotation, so consecutive fits can
+    hand the head a different feature space: ``cca_turn`` logs the mean cosine between each
+    direction and its previous fit."""
 
     name, label, paired = "cca", "{head}+CCA", True
 
@@ -263,16 +272,46 @@ class CCA(FeatureExtractor):
     def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
         return self.norm_ta(x) @ self.w_ta if agent == "ta" else self.norm_sa(x) @ self.w_sa
 
+    def next_basis(self, xs: np.ndarray, w_sa: np.ndarray, w_ta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The projections to use after a fit on SA states ``xs`` gave ``w_sa``, ``w_ta``: the new ones."""
+        return w_sa, w_ta
+
     def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """Refit the projections on this iteration's pairs; reports the mean canonical correlation."""
-        if not self.norm_ta.fitted:  # TA's standardisation: its first rollout
+        """Fit on this iteration's pairs; reports the mean canonical correlation and the basis turn."""
+        first = not self.norm_ta.fitted
+        if first:  # TA's standardisation: its first rollout
             self.norm_ta.fit(ta.obs)
         xs = self.norm_sa(torch.as_tensor(flat_states(sa.next_obs))).numpy().astype(np.float64)
         xt = self.norm_ta(torch.as_tensor(flat_states(ta.next_obs))).numpy().astype(np.float64)
         w_sa, w_ta, corr = cca(xs, xt, self.out_dim, self.config.disc.cca_reg)
+        if not first:
+            w_sa, w_ta = self.next_basis(xs, w_sa, w_ta)
+        old = self.w_sa.numpy().astype(np.float64)
+        norms = np.linalg.norm(old, axis=0) * np.linalg.norm(w_sa, axis=0)
+        turn = float(np.mean(np.sum(old * w_sa, axis=0) / norms)) if not first else float("nan")
         self.w_sa.copy_(torch.as_tensor(w_sa, dtype=torch.float32))
         self.w_ta.copy_(torch.as_tensor(w_ta, dtype=torch.float32))
-        return {"cca_corr": float(corr.mean())}
+        return {"cca_corr": float(corr.mean()), "cca_turn": turn}
+
+
+class AlignedCCA(CCA):
+    """Beyond the paper: CCA refitted every iteration, each new basis rotated onto the previous one
+    (orthogonal Procrustes on this iteration's SA features), so the head keeps its feature space."""
+
+    name, label, paper = "cca-aligned", "{head}+CCA (aligned refits)", False
+
+    def next_basis(self, xs: np.ndarray, w_sa: np.ndarray, w_ta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = procrustes(xs @ w_sa, xs @ self.w_sa.numpy().astype(np.float64))
+        return w_sa @ r, w_ta @ r
+
+
+class FrozenCCA(CCA):
+    """Beyond the paper: CCA fitted once, on the first iteration's pairs, and kept."""
+
+    name, label, paper = "cca-once", "{head}+CCA (fitted once)", False
+
+    def next_basis(self, xs: np.ndarray, w_sa: np.ndarray, w_ta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.w_sa.numpy().astype(np.float64), self.w_ta.numpy().astype(np.float64)
 
 
 class Autoencoders(FeatureExtractor):
@@ -430,7 +469,8 @@ class Mmd(Aligner):
 
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
-                                                  "common": Common}
+                                                  "common": Common, "cca-aligned": AlignedCCA,
+                                                  "cca-once": FrozenCCA}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
 
