@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -30,6 +31,7 @@ from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, Rollout, policy_fn
 from .seeds import IMITATION_STREAMS, streams, torch_seeded
 from .shaping import SlotSpec, ValueSpec, check_value, resolve_slots
+from .storage import save_checkpoint
 
 NEGATIVES = ("sa", "ta", "sa+ta")
 """Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond
@@ -305,6 +307,15 @@ class AILTrainer:
         """A learning-curve point: TA's deterministic policy on ``curve_episodes`` selection targets."""
         score = evaluate(policy_fn(self.ta.agent), self.config.agent_joints, self.config.curve_episodes, SELECT_SEED)
         return {"ta_eval_return": score.ret, "ta_eval_final_distance": score.final_distance}
+
+    def finish(self, directory: Path) -> tuple[dict, list[str]]:
+        """TA and SA scored on the held-out evaluation episodes (SA's NaN where no term trained it); the
+        final state saved to ``final.pt``."""
+        ta = evaluate(policy_fn(self.ta.agent), self.config.agent_joints).to_dict()
+        sa = evaluate(policy_fn(self.sa.agent), self.config.expert_joints).to_dict() if self.sa else dict.fromkeys(
+            ta, float("nan"))
+        save_checkpoint(directory / "final.pt", {"trainer": self.state_dict()})
+        return {**{f"ta_{k}": v for k, v in ta.items()}, **{f"sa_{k}": v for k, v in sa.items()}}, ["final.pt"]
 
     def progress(self, row: dict[str, float]) -> dict[str, str]:
         return {"ta": f"{row['ta_return']:.1f}", "sa": f"{row['sa_return']:.1f}",

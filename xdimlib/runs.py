@@ -17,11 +17,10 @@ from .ail import AILConfig, AILTrainer
 from .budgets import get_budget, results_dir
 from .cache import NUMBER, Fields, cached_run, move_aside, run_dir, run_lock, verified
 from .envs import check_num_joints
-from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, Score, baselines, evaluate, imitation_ratio
+from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
 from .experts import DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, make_demos, train_expert
-from .ppo import policy_fn
 from .runloop import Schedule, train
-from .storage import CorruptFileError, read_json, read_metrics, save_checkpoint
+from .storage import CorruptFileError, read_json, read_metrics
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
 """The evaluation settings every run's score depends on (part of every run's key)."""
@@ -147,18 +146,14 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     refs, demos = inputs.refs, inputs.demos
 
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
-        ta = evaluate(policy_fn(trainer.ta.agent), config.agent_joints)
-        sa = evaluate(policy_fn(trainer.sa.agent), config.expert_joints).to_dict() if trainer.sa else {
-            f.name: float("nan") for f in dataclasses.fields(Score)}  # no term of the method trained SA
-        save_checkpoint(directory / "final.pt", {"trainer": trainer.state_dict()})
+        scores, artefacts = trainer.finish(directory)
         c = config.to_dict()
         return ({**{k: c[k] for k in ("method", "expert_joints", "agent_joints", "insert_slot", "insert_value",
                                       "attention", "action_prior", "negatives", "seed")},
-                 "budget": inputs.budget, **{f"ta_{k}": v for k, v in ta.to_dict().items()},
-                 **{f"sa_{k}": v for k, v in sa.items()},
-                 "ratio_random": safe_ratio(ta.ret, refs["expert"], refs["random"]),
-                 "ratio_zero": safe_ratio(ta.ret, refs["expert"], refs["zero"]),
-                 **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, ["final.pt"])
+                 "budget": inputs.budget, **scores,
+                 "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"]),
+                 "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"]),
+                 **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, artefacts)
 
     def run(directory: Path) -> dict:
         trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions)
