@@ -247,3 +247,27 @@ def test_fair_cca_variants_keep_the_feature_space(rng):
             np.testing.assert_array_equal(new, old)
     assert turns["gail+cca-aligned"] > turns["gail+cca"]
     assert turns["gail+cca-once"] == pytest.approx(1.0)
+
+
+def test_gwil_rewards_are_isometry_invariant_and_rank_distortions(rng):
+    from xdimlib.gwil import gw_rewards
+    expert = rng.normal(size=(50, 15))
+    rotation, _ = np.linalg.qr(rng.normal(size=(15, 15)))
+    same = gw_rewards(expert @ rotation + 3.0, expert)  # an isometric copy
+    np.testing.assert_allclose(same, 0.0, atol=1e-8)
+    distorted = expert.copy()
+    distorted[:, :3] *= 3.0
+    assert gw_rewards(distorted[:, :12], expert).mean() < -1.0  # another body, another shape: a cost
+
+
+def test_gwil_trains_ta_alone_on_episode_rewards(rng, monkeypatch):
+    config = AILConfig(method="gwil+raw", steps=800, ppo=SMALL_PPO, action_prior=1.0)
+    trainer = AILTrainer(config, *_demos(rng))
+    monkeypatch.setattr(AILTrainer, "_update_discriminator", lambda *a: pytest.fail("GWIL has no discriminator"))
+    row = trainer.iterate()
+    assert trainer.sa is None and trainer.env_steps == 400 and np.isfinite(row["ta_learned_reward"])
+    assert row["ta_learned_reward"] < 0  # GW costs and the action prior
+    with pytest.raises(ValueError, match="gwil rewards whole episodes: ppo.num_steps must be 50"):
+        AILConfig(method="gwil+raw", ppo=dataclasses.replace(SMALL_PPO, num_steps=25, minibatch_size=200)).validate()
+    with pytest.raises(ValueError, match="unknown method 'gwil\\+shaping'"):
+        AILConfig(method="gwil+shaping").validate()

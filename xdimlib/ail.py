@@ -25,7 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .envs import BatchedReacherEnv, StateLayout, check_num_joints
+from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, Rollout, policy_fn
@@ -122,6 +122,9 @@ class AILConfig:
             raise ValueError(f"action_prior must be a finite number ≥ 0, got {self.action_prior!r}")
         if method.extractor.paired and self.ppo.num_envs < 2:
             raise ValueError(f"{method.extractor.name} needs time-aligned SA/TA pairs: ppo.num_envs must be ≥ 2")
+        if not method.head.adversarial and self.ppo.num_steps != EPISODE_STEPS:
+            raise ValueError(f"{method.head.name} rewards whole episodes: ppo.num_steps must be {EPISODE_STEPS}, "
+                             f"got {self.ppo.num_steps}")
         self.ppo.validate()
 
     def to_dict(self) -> dict:
@@ -150,7 +153,7 @@ class Discriminator(nn.Module):
         trained = [m for m in (self.extractor, self.head, self.aligner)
                    if m is not None and (m is not self.extractor or method.extractor.trained_by_discriminator)]
         params = [p for m in trained for p in m.parameters()]
-        self.optimizer = torch.optim.Adam(params, lr=config.disc.learning_rate)
+        self.optimizer = torch.optim.Adam(params, lr=config.disc.learning_rate) if params else None
 
     def logits(self, x: torch.Tensor, x_next: torch.Tensor, log_pi: torch.Tensor, agent: AgentName) -> torch.Tensor:
         """Logit of D (expert is one) for an agent's prepared transitions; ``log_pi``: log π(a|s) of the
@@ -164,10 +167,11 @@ class Discriminator(nn.Module):
         return F.softplus(self.logits(x, x_next, log_pi, agent))
 
     def get_extra_state(self) -> dict:
-        return self.optimizer.state_dict()
+        return self.optimizer.state_dict() if self.optimizer else {}
 
     def set_extra_state(self, state: dict) -> None:
-        self.optimizer.load_state_dict(state)
+        if self.optimizer:
+            self.optimizer.load_state_dict(state)
 
 
 def _flat(a: np.ndarray | torch.Tensor) -> torch.Tensor:
@@ -197,7 +201,8 @@ class AILTrainer:
 
     SA is trained only where a term of the method needs it: as the discriminator's negatives, for an
     aligner (SA's features against TA's) or for an extractor fitted on SA/TA pairs; otherwise no SA
-    env steps are taken. It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env
+    env steps are taken. A head that is not adversarial (GWIL) has no discriminator update: it rewards
+    TA's whole episodes (one per env and rollout) against the demonstrations. It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env
     steps (the schedule's clock), ``env_steps`` all agents'.
     """
 
@@ -212,7 +217,8 @@ class AILTrainer:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
-        needs_sa = "sa" in self.negatives or method.aligner is not None or method.extractor.paired
+        needs_sa = ((method.head.adversarial and "sa" in self.negatives) or method.aligner is not None
+                    or method.extractor.paired)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
         # score L-joint actions, so with TA among the negatives the logit is f alone (state-only AIRL)
         self.use_log_pi = method.head.uses_log_pi and self.negatives == ("sa",)
@@ -223,6 +229,7 @@ class AILTrainer:
         self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
         self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
         self.se_actions = _flat(demos_actions).float()
+        self.se_shape = demos_obs.shape[:2]  # (episodes, steps)
         with torch_seeded(seeds["discriminator"]):
             self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]))
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])
@@ -279,6 +286,15 @@ class AILTrainer:
             r = self.disc.reward(t.s, t.s_next, log_pi, t.agent).numpy().reshape(rollout.env_rewards.shape)
         return r.astype(np.float64) + self.config.action_prior * rollout.reward_ctrl
 
+    def _episode_rewards(self, t: Transitions, rollout: Rollout) -> np.ndarray:
+        """A non-adversarial head's rewards of TA's episodes (plus the action prior), shaped (T, K)."""
+        with torch.no_grad():
+            z_ta = self.disc.extractor.features(t.s_next, "ta").numpy().reshape(*rollout.env_rewards.shape, -1)
+            z_se = self.disc.extractor.features(self.se_next, "se").numpy().reshape(*self.se_shape, -1)
+        r = self.disc.head.episode_rewards(np.swapaxes(z_ta, 0, 1).astype(np.float64), z_se.astype(np.float64),
+                                           self.iteration * rollout.env_rewards.shape[1]).T
+        return r + self.config.action_prior * rollout.reward_ctrl
+
     def iterate(self) -> dict[str, float]:
         """One round: the agents collect, the extractor fits, the discriminator updates, the agents update."""
         extractor = self.disc.extractor
@@ -287,8 +303,11 @@ class AILTrainer:
         t_sa = Transitions.of(sa, "sa", extractor) if sa else None
         t_ta = Transitions.of(ta, "ta", extractor)
         stats = extractor.fit(sa, ta, self.generator)
-        stats.update(self._update_discriminator(t_sa, t_ta))
-        r_ta = self._rewards(t_ta, ta)
+        if self.disc.head.adversarial:
+            stats.update(self._update_discriminator(t_sa, t_ta))
+            r_ta = self._rewards(t_ta, ta)
+        else:
+            r_ta = self._episode_rewards(t_ta, ta)
         self.ta.update(ta, r_ta)
         stats.update(sa_return=float("nan"), sa_learned_reward=float("nan"))
         if sa is not None:

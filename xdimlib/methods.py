@@ -30,6 +30,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .envs import StateLayout
+from .gwil import gw_rewards
 from .ppo import Rollout
 from .seeds import IMITATION_STREAMS, streams
 from .shaping import Array, StateShaper
@@ -151,6 +152,8 @@ class FeatureExtractor(nn.Module):
     paired: ClassVar[bool] = False
     """:meth:`fit` needs time-aligned SA/TA pairs (several parallel envs)."""
     trained_by_discriminator: ClassVar[bool] = True
+    heads: ClassVar[tuple[str, ...] | None] = None
+    """The heads it serves (None: every head)."""
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__()
@@ -361,6 +364,26 @@ class Autoencoders(FeatureExtractor):
         self.optimizer.load_state_dict(state)
 
 
+class Raw(FeatureExtractor):
+    """Each body's own standardised states, for a head that compares within each domain only (GWIL): SE's
+    and SA's by the demonstrations' statistics, TA's by its first rollout's."""
+
+    name, label, paper, heads = "raw", "{head}", False, ("gwil",)
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        self.norm_sa = Normalizer(self.expert_layout.dim, flat_states(demos_obs))
+        self.norm_ta = Normalizer(self.agent_layout.dim)
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        return self.norm_ta(x) if agent == "ta" else self.norm_sa(x)
+
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        if not self.norm_ta.fitted:
+            self.norm_ta.fit(ta.obs)
+        return {}
+
+
 # --- heads -------------------------------------------------------------------------------------------
 
 
@@ -372,6 +395,10 @@ class Head(nn.Module):
     paper: ClassVar[bool] = True
     uses_log_pi: ClassVar[bool] = False
     """Whether the logits need log π(a|s) of the policy that produced the samples."""
+    adversarial: ClassVar[bool] = True
+    """Trained as a discriminator (SE against the negatives); if not, :meth:`episode_rewards` rewards TA."""
+    extractors: ClassVar[tuple[str, ...] | None] = None
+    """The extractors it works on (None: every extractor)."""
 
     def __init__(self, feat_dim: int, config: AILConfig):
         super().__init__()
@@ -415,6 +442,19 @@ class Airl(Head):
 
     def ta_reward(self, features: Features, x: torch.Tensor, x_next: torch.Tensor) -> torch.Tensor:
         return self.r_phi(features(x_next)).squeeze(-1)
+
+
+class Gwil(Head):
+    """GWIL (Fickinger et al., 2022), the prior art: not adversarial. Each TA episode is rewarded by its
+    Gromov-Wasserstein coupling with an expert episode (``gwil.gw_rewards``), each in its own body's
+    standardised states; TA episode k of iteration i is paired with demonstration (i·K + k) mod E, so
+    every demonstration is used and none is chosen by its reach target."""
+
+    name, label, paper, adversarial, extractors = "gwil", "GWIL [Fickinger+]", False, False, ("raw",)
+
+    def episode_rewards(self, ta: np.ndarray, se: np.ndarray, first: int) -> np.ndarray:
+        """(K, T) rewards of TA's K episodes (K, T, D_M) against the expert episodes (E, T, D_L)."""
+        return np.stack([gw_rewards(episode, se[(first + k) % len(se)]) for k, episode in enumerate(ta)])
 
 
 # --- aligners ------------------------------------------------------------------------------------------
@@ -467,10 +507,10 @@ class Mmd(Aligner):
 
 # --- the registry --------------------------------------------------------------------------------------
 
-HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl}
+HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
                                                   "common": Common, "cca-aligned": AlignedCCA,
-                                                  "cca-once": FrozenCCA}
+                                                  "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
 
@@ -503,17 +543,22 @@ class Method:
         return self.display()
 
 
+def _fits(head: type[Head], extractor: type[FeatureExtractor]) -> bool:
+    return ((head.extractors is None or extractor.name in head.extractors)
+            and (extractor.heads is None or head.name in extractor.heads))
+
+
 def method_names() -> list[str]:
-    """Every method the registry can build (aligners go with shared extractors only)."""
-    names = [f"{h}+{e}" for h in HEADS for e in EXTRACTORS]
-    return names + [f"{h}+{e}+{a}" for h in HEADS for e, cls in EXTRACTORS.items() if cls.shared for a in ALIGNERS]
+    """Every method the registry can build (aligners go with adversarial heads on shared extractors only)."""
+    pairs = [(h, e) for h, hc in HEADS.items() for e, ec in EXTRACTORS.items() if _fits(hc, ec)]
+    return [f"{h}+{e}" for h, e in pairs] + [f"{h}+{e}+{a}" for h, e in pairs
+                                             if HEADS[h].adversarial and EXTRACTORS[e].shared for a in ALIGNERS]
 
 
 def parse_method(text: str) -> Method:
     """'airl+shaping+dann' → Method(Airl, Shaping, Dann); a bad string gets the list of known methods."""
-    parts = text.split("+") if isinstance(text, str) else []
-    if (len(parts) in (2, 3) and parts[0] in HEADS and parts[1] in EXTRACTORS
-            and (len(parts) == 2 or (parts[2] in ALIGNERS and EXTRACTORS[parts[1]].shared))):
+    if isinstance(text, str) and text in method_names():
+        parts = text.split("+")
         return Method(HEADS[parts[0]], EXTRACTORS[parts[1]], ALIGNERS[parts[2]] if len(parts) == 3 else None)
     raise ValueError(f"unknown method {text!r}; known methods: {', '.join(method_names())}")
 
