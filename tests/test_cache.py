@@ -211,3 +211,16 @@ def test_two_processes_on_one_config_train_it_once(tiny_copy):
     # one header, every step once (two writers would interleave rows, which read_metrics refuses)
     assert [r["step"] for r in read_metrics(runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "metrics.csv")] == \
         [400 * i for i in range(1, 7)]
+
+
+def test_no_resume_moves_an_unfinished_run_aside(tiny_copy, monkeypatch, capsys):
+    config = dataclasses.replace(CONFIG, steps=2000)
+    inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
+    kill_at_call(monkeypatch, AILTrainer, "iterate", 4)
+    with pytest.raises(KeyboardInterrupt):
+        runs.run_imitation(config, inputs, tiny_copy, progress=False)
+    monkeypatch.undo()
+    directory = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
+    final = runs.run_imitation(config, inputs, tiny_copy, progress=False, resume=False)
+    assert f"asked not to resume; moved {directory} aside to {directory}.restarted-1" in capsys.readouterr().err
+    assert (directory.parent / f"{directory.name}.restarted-1" / "checkpoint.pt").exists() and final["steps"] == 2000

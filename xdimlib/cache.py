@@ -68,10 +68,10 @@ def run_lock(directory: Path, wait: bool = True) -> Iterator[None]:
         lock.release()
 
 
-def move_aside(directory: Path, why: str) -> Path:
-    """Rename a damaged run folder to ``<folder>.corrupt-N`` (the first free N) and say so."""
+def move_aside(directory: Path, why: str, label: str = "corrupt") -> Path:
+    """Rename a run folder to ``<folder>.<label>-N`` (the first free N; damaged runs are 'corrupt') and say so."""
     n = 1
-    while (aside := directory.with_name(f"{directory.name}.corrupt-{n}")).exists():
+    while (aside := directory.with_name(f"{directory.name}.{label}-{n}")).exists():
         n += 1
     directory.rename(aside)
     print(f"xdimlib: {why}; moved {directory} aside to {aside}; redoing the run", file=sys.stderr)
@@ -129,7 +129,7 @@ def cached_run(directory: Path, spec: dict, train: Callable[[Path], dict], field
         if final is not None:
             return final, True
         if not resume and directory.exists():
-            move_aside(directory, "asked not to resume")
+            move_aside(directory, "asked not to resume", "restarted")
 
         def start() -> Path:
             directory.mkdir(parents=True, exist_ok=True)
