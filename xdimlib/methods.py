@@ -170,10 +170,13 @@ class FeatureExtractor(nn.Module):
         return torch.as_tensor(obs)
 
     def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        """The features z of a batch of an agent's prepared states."""
         raise NotImplementedError
 
-    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """Fit on one iteration's time-aligned rollouts: SA and TA env k at step t share the reach target."""
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        """Fit on one iteration's time-aligned rollouts (SA and TA env k at step t share the reach target);
+        returns metrics columns. ``sa`` is None where no term of the method trains SA (never for a
+        ``paired`` extractor)."""
         return {}
 
     def input_names(self) -> list[str]:
@@ -279,7 +282,7 @@ class CCA(FeatureExtractor):
         """The projections to use after a fit on SA states ``xs`` gave ``w_sa``, ``w_ta``: the new ones."""
         return w_sa, w_ta
 
-    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
         """Fit on this iteration's pairs; reports the mean canonical correlation and the basis turn."""
         first = not self.norm_ta.fitted
         if first:  # TA's standardisation: its first rollout
@@ -343,7 +346,7 @@ class Autoencoders(FeatureExtractor):
         return ((self.dec_sa(zs) - xs).pow(2).sum(-1) + (self.dec_ta(zt) - xt).pow(2).sum(-1)
                 + (zs - zt).pow(2).sum(-1)).mean()
 
-    def fit(self, sa: Rollout, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
         if not self.norm_ta.fitted:
             self.norm_ta.fit(ta.obs)
         c = self.config.disc
