@@ -142,6 +142,7 @@ def test_damaged_demonstrations_and_experts_are_moved_aside_and_remade(tiny_copy
     assert "best.pt does not match" in capsys.readouterr().err and final["steps"] == 6400
 
 
+@pytest.mark.slow
 def test_resume_drops_a_partial_last_metrics_row_and_reports_it(tiny_copy, monkeypatch, capsys):
     config = dataclasses.replace(CONFIG, steps=2000)
     inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
@@ -213,6 +214,7 @@ def test_two_processes_on_one_config_train_it_once(tiny_copy):
         [400 * i for i in range(1, 7)]
 
 
+@pytest.mark.slow
 def test_no_resume_moves_an_unfinished_run_aside(tiny_copy, monkeypatch, capsys):
     config = dataclasses.replace(CONFIG, steps=2000)
     inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
