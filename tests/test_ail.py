@@ -266,6 +266,7 @@ def test_gwil_trains_ta_alone_on_episode_rewards(rng, monkeypatch):
     monkeypatch.setattr(AILTrainer, "_update_discriminator", lambda *a: pytest.fail("GWIL has no discriminator"))
     row = trainer.iterate()
     assert trainer.sa is None and trainer.env_steps == 400 and np.isfinite(row["ta_learned_reward"])
+    assert trainer.progress(row)["acc"] == "nan/nan"  # no discriminator, no accuracies
     assert row["ta_learned_reward"] < 0  # GW costs and the action prior
     with pytest.raises(ValueError, match="gwil rewards whole episodes: ppo.num_steps must be 50"):
         AILConfig(method="gwil+raw", ppo=dataclasses.replace(SMALL_PPO, num_steps=25, minibatch_size=200)).validate()

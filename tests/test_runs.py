@@ -150,3 +150,8 @@ def test_ta_negatives_train_no_source_agent(tiny_copy):
     final = imitate(small("gail+common", negatives="ta", steps=800, action_prior=1.0), tiny_copy)
     assert final["negatives"] == "ta" and final["steps"] == final["env_steps"] == 800
     assert np.isnan(final["sa_ret"]) and np.isfinite(final["ta_ret"]) and np.isfinite(final["ratio_zero"])
+
+
+def test_gwil_runs_end_to_end(tiny_copy):
+    final = imitate(small("gwil+raw", steps=800, action_prior=1.0), tiny_copy)
+    assert final["method"] == "gwil+raw" and final["env_steps"] == 800 and np.isfinite(final["ta_ret"])

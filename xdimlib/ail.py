@@ -337,8 +337,9 @@ class AILTrainer:
         return {**{f"ta_{k}": v for k, v in ta.items()}, **{f"sa_{k}": v for k, v in sa.items()}}, ["final.pt"]
 
     def progress(self, row: dict[str, float]) -> dict[str, str]:
+        nan = float("nan")  # a head that is not adversarial reports no accuracies
         return {"ta": f"{row['ta_return']:.1f}", "sa": f"{row['sa_return']:.1f}",
-                "acc": f"{row['acc_expert']:.2f}/{row['acc_agent']:.2f}"}
+                "acc": f"{row.get('acc_expert', nan):.2f}/{row.get('acc_agent', nan):.2f}"}
 
     def state_dict(self) -> dict:
         return {"sa": self.sa.state_dict() if self.sa else {}, "ta": self.ta.state_dict(), "disc": self.disc.state_dict(),
