@@ -9,6 +9,9 @@ def test_curve_label_names_method_and_joint_pair():
     assert plots.curve_label({"method": "airl+shaping"}) == "AIRL+StateShaping"
     assert plots.curve_label({"method": "gail+common", "expert_joints": 5, "agent_joints": 4}) == \
         "GAIL+common dims (beyond paper), 5 → 4 joints"
+    assert plots.curve_label({"method": "gail+shaping", "negatives": "ta"}) == \
+        "GAIL+StateShaping (beyond paper), negatives ta"
+    assert plots.curve_label({"method": "gwil+raw", "negatives": "sa"}) == "GWIL [Fickinger+] (beyond paper)"
 
 
 def _curves() -> pd.DataFrame:

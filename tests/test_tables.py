@@ -65,6 +65,10 @@ def test_table5_labels_every_beyond_the_paper_setting():
     runs = pd.concat([_runs(expert_joints=3, agent_joints=2, insert_value="0.0").assign(method="gail+shaping+mmd"),
                       _runs(expert_joints=3, agent_joints=2, insert_value="on-manifold", negatives="ta")
                       .assign(method="gail+shaping")])
-    labels = [r["label"] for r in tables.table5_rows(runs, {2: REFS})[3:]]
-    assert labels == ["GAIL+StateShaping+MMD, sa negatives, 3 → 2 joints",
-                      "GAIL+StateShaping (beyond paper), ta negatives, on-manifold shaping, 3 → 2 joints"]
+    runs = pd.concat([runs, _runs(expert_joints=3, agent_joints=2, insert_value="0.0").assign(method="gwil+raw")])
+    rows = tables.table5_rows(runs, {2: REFS})[3:]
+    assert [r["label"] for r in rows] == [
+        "GAIL+StateShaping+MMD, sa negatives, 3 → 2 joints",
+        "GAIL+StateShaping (beyond paper), ta negatives, on-manifold shaping, 3 → 2 joints",
+        "GWIL [Fickinger+] (beyond paper), 3 → 2 joints"]
+    assert [r["negatives"] for r in rows] == ["sa", "ta", "—"]  # GWIL has no discriminator

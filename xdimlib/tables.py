@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .methods import method_label
+from .methods import method_label, parse_method
 
 # Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
 _T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
@@ -138,6 +138,8 @@ def read_table_csv(path: str | Path) -> pd.DataFrame:
 def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper_key: Callable[[dict], object]) -> list[dict]:
     rows = summarise(df, keys).to_dict("records")
     for r in rows:
+        if "method" in r and not parse_method(r["method"]).head.adversarial:
+            r["negatives"] = "—"  # no discriminator, no negatives (GWIL)
         r["label"], r["paper_key"] = label(r), paper_key(r)
     return rows
 
@@ -207,7 +209,8 @@ def table5_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -
     def label(r: dict) -> str:
         value = ", on-manifold shaping" if r["insert_value"] == "on-manifold" else ""
         beyond = r["negatives"] != "sa" or bool(value)
-        return (f"{method_label(r['method'], beyond)}, {r['negatives']} negatives{value}, "
+        negatives = f", {r['negatives']} negatives" if r["negatives"] != "—" else ""
+        return (f"{method_label(r['method'], beyond)}{negatives}{value}, "
                 f"{r['expert_joints']} → {r['agent_joints']} joints")
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
     return rows + _rows(df, ["method", "negatives", "insert_value", "expert_joints", "agent_joints", "action_prior"],
