@@ -31,7 +31,7 @@ def register_tiny_budget() -> None:
 
 @pytest.fixture(scope="session")
 def tiny_results(tmp_path_factory):
-    """A results folder holding the tiny budget's 2- and 3-joint experts and demos, trained once per session.
+    """A results folder holding the tiny budget's 2- and 3-joint experts and demos, trained once per test session.
 
     Tests that change what is in it work on a copy (``tiny_copy``)."""
     from xdimlib import budgets, runs
@@ -45,7 +45,7 @@ def tiny_results(tmp_path_factory):
 
 @pytest.fixture
 def tiny_copy(tiny_results, tmp_path):
-    """A private copy of the session's tiny results folder."""
+    """A private copy of the test session's tiny results folder."""
     import shutil
     return Path(shutil.copytree(tiny_results, tmp_path / "results"))
 

@@ -141,7 +141,7 @@ def print_ppo(rates: dict[str, float]) -> None:
         ppo = rates[f"PPO training, {name} settings"]
         print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
               f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}; "
-              f"to Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, issue #3) {ppo / 2700:.1f}x")
+              f"to Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, measured once on this machine) {ppo / 2700:.1f}x")
     print("targets: ≥ 25k env-steps/s end to end; an expert's 1.5M steps within 2 minutes (≥ 12.5k)")
 
 
