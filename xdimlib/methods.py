@@ -91,6 +91,12 @@ def cca(x: np.ndarray, y: np.ndarray, k: int, reg: float = 1e-3) -> tuple[np.nda
     return ix @ u[:, :k], iy @ vt.T[:, :k], s[:k]
 
 
+def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The orthogonal R minimising ‖a R − b‖ (orthogonal Procrustes: R = U Vᵀ for aᵀb = U S Vᵀ)."""
+    u, _, vt = np.linalg.svd(a.T @ b)
+    return u @ vt
+
+
 def airl_logit(r_t: torch.Tensor, v_t: torch.Tensor, v_next: torch.Tensor, log_pi: torch.Tensor,
                gamma: float) -> torch.Tensor:
     """Eq. (3)–(4): D = exp(f) / (exp(f) + π(a|s)) ⇔ logit(D) = f − log π, f = r + γ V(s') − V(s)."""
@@ -250,12 +256,6 @@ class Common(SharedExtractor):
 
     def input_names(self) -> list[str]:
         return list(StateLayout.COMMON)
-
-
-def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The orthogonal R minimising ‖a R − b‖ (orthogonal Procrustes: R = U Vᵀ for a ᵀb = U S Vᵀ)."""
-    u, _, vt = np.linalg.svd(a.T @ b)
-    return u @ vt
 
 
 class CCA(FeatureExtractor):
