@@ -99,7 +99,7 @@ def test_attention_vector_is_softmax_and_learnable(rng):
     assert w.shape == (15,) and w.sum() == pytest.approx(1.0) and np.allclose(w, 1 / 15)
     disc.logits(torch.randn(4, 15), torch.randn(4, 15), torch.zeros(4), "sa").sum().backward()
     assert disc.extractor.attention.grad is not None and disc.extractor.attention.grad.abs().sum() > 0
-    assert disc.extractor.attention in {id(p): p for p in disc.optimizer.param_groups[0]["params"]}.values()
+    assert any(p is disc.extractor.attention for p in disc.optimizer.param_groups[0]["params"])
 
 
 def _demos(rng, joints=3, episodes=4):
@@ -242,7 +242,7 @@ def test_fair_cca_variants_keep_the_feature_space(rng):
             np.testing.assert_allclose(new, raw, rtol=1e-4, atol=1e-5)
         elif method == "gail+cca-aligned":  # the fresh basis, rotated as close to the old features as it gets
             np.testing.assert_allclose(new, raw @ methods.procrustes(xs @ raw, xs @ old), rtol=1e-4, atol=1e-5)
-            assert drift(new) < drift(raw)
+            assert drift(new) < 0.5 * drift(raw)  # the refit would have turned the features; aligned it barely does
         else:
             np.testing.assert_array_equal(new, old)
     assert turns["gail+cca-aligned"] > turns["gail+cca"]

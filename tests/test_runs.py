@@ -38,6 +38,8 @@ def test_every_method_runs_end_to_end(tiny_copy, method):
     rows = read_metrics(directory / "metrics.csv")
     assert [r["step"] for r in rows] == [400, 800, 1200, 1600]
     assert {"sa_return", "ta_return", "disc_loss", "acc_expert", "acc_agent", "domain_loss", "steps_per_s"} <= set(rows[0])
+    assert np.isfinite(rows[-1]["domain_loss"]) == method.endswith("+dann")
+    assert np.isfinite(rows[-1]["mmd"]) == method.endswith("+mmd")
     assert final["steps"] == 1600 and final["env_steps"] == 3200 and final["action_prior"] == config.action_prior
     for key in ("ta_ret", "ratio_random", "ratio_zero", "ta_final_distance", "ta_success_rate", "sa_ret"):
         assert np.isfinite(final[key])

@@ -5,8 +5,8 @@ and TA, the paper's target agent π_TA (M ≤ L joints), both PPO learners train
 method's feature extractor maps each agent's states to features; its head (GAIL or AIRL) tells SE
 from the negatives on those features (SA in the paper; TA's own transitions, or both, beyond it);
 an optional aligner adds DANN or MMD between SA's and TA's features. TA has no expert: it is
-rewarded through the same head on its own features. The components live in ``methods``; this
-module assembles and trains them.
+rewarded through the same head on its own features (a head that is not adversarial, GWIL, rewards
+TA's episodes directly). The components live in ``methods``; this module assembles and trains them.
 
 Rewards (paper section V): SA gets −log(1 − D) = softplus(logit) in both algorithms (the paper's
 choice; AIRL codes often use f − log π, but SA only generates the discriminator's negatives here,
@@ -49,7 +49,7 @@ class DiscConfig:
     steps: int = 4
     """Discriminator minibatch steps per iteration."""
     batch_size: int = 800
-    """SE and SA samples per discriminator step (each)."""
+    """SE samples and samples of each negative agent per discriminator step."""
     dann_weight: float = 1.0
     """λ of eq. (9) (paper: 1)."""
     mmd_weight: float = 1.0

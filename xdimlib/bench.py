@@ -165,7 +165,7 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
         trainer = AILTrainer(config, obs, obs, actions)
         while trainer.steps < steps:
             trainer.iterate()
-        return trainer.sa.steps + trainer.ta.steps
+        return trainer.env_steps
 
     def ppo() -> int:
         learner = PPO(BatchedReacherEnv(PPOConfig().num_envs, config.agent_joints), PPOConfig(), 0, steps)

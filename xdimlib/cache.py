@@ -68,13 +68,13 @@ def run_lock(directory: Path, wait: bool = True) -> Iterator[None]:
         lock.release()
 
 
-def move_aside(directory: Path, why: str, label: str = "corrupt") -> Path:
-    """Rename a run folder to ``<folder>.<label>-N`` (the first free N; damaged runs are 'corrupt') and say so."""
+def move_aside(directory: Path, why: str, label: str = "corrupt", then: str = "redoing the run") -> Path:
+    """Rename a folder to ``<folder>.<label>-N`` (the first free N; damaged ones are 'corrupt') and say so."""
     n = 1
     while (aside := directory.with_name(f"{directory.name}.{label}-{n}")).exists():
         n += 1
     directory.rename(aside)
-    print(f"xdimlib: {why}; moved {directory} aside to {aside}; redoing the run", file=sys.stderr)
+    print(f"xdimlib: {why}; moved {directory} aside to {aside}; {then}", file=sys.stderr)
     return aside
 
 

@@ -6,15 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import grids as ex
+from . import grids
 from .tables import read_table_csv
 
 EXPECTED_ROWS = {
-    "table1": len(ex.TABLE1_METHODS) * 2 + 3,  # both action-prior settings + expert/random/zero
-    "table2": len(ex.TABLE2_SLOTS) + 3,
-    "table3": len(ex.TABLE3_VALUES) + 3,
-    "table4": 2 * len(ex.TABLE4_JOINTS) + 3 * len({m for _, m in ex.TABLE4_JOINTS}),  # paper's method + best
-    "table5": len(ex.TABLE5_ROWS) * (len(ex.TABLE5_JOINTS) + 1) + 3 * len({m for _, m in ex.TABLE5_JOINTS}),
+    "table1": len(grids.TABLE1_METHODS) * 2 + 3,  # both action-prior settings + expert/random/zero
+    "table2": len(grids.TABLE2_SLOTS) + 3,
+    "table3": len(grids.TABLE3_VALUES) + 3,
+    "table4": 2 * len(grids.TABLE4_JOINTS) + 3 * len({m for _, m in grids.TABLE4_JOINTS}),  # paper's method + best
+    "table5": len(grids.TABLE5_ROWS) * (len(grids.TABLE5_JOINTS) + 1) + 3 * len({m for _, m in grids.TABLE5_JOINTS}),
 }
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
            "learning_curves_table5.png")

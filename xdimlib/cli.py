@@ -28,12 +28,15 @@ def _bench_ail(args: argparse.Namespace) -> None:
     print_ail(bench_ail(args.method, args.steps, args.repeats), args.method)
 
 
-def _train_expert(args: argparse.Namespace) -> None:
-    from .runs import expert_config, get_expert
+def _expert_config(args: argparse.Namespace):
+    from .runs import expert_config
     config = expert_config(args.joints, args.seed, args.budget)
-    if args.steps is not None:
-        config = dataclasses.replace(config, total_steps=args.steps)
-    directory, final = get_expert(config, args.results, wait=args.wait)
+    return config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
+
+
+def _train_expert(args: argparse.Namespace) -> None:
+    from .runs import get_expert
+    directory, final = get_expert(_expert_config(args), args.results, wait=args.wait)
     print(f"expert: {directory}")
     print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
           f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
@@ -42,9 +45,8 @@ def _train_expert(args: argparse.Namespace) -> None:
 
 def _demos(args: argparse.Namespace) -> None:
     from .experts import load_demos
-    from .runs import expert_config, get_demos
-    config = expert_config(args.joints, args.seed, args.budget)
-    directory = get_demos(config, args.results, args.episodes, wait=args.wait)
+    from .runs import get_demos
+    directory = get_demos(_expert_config(args), args.results, args.episodes, wait=args.wait)
     demos = load_demos(directory)
     print(f"demos: {directory} ({demos.obs.shape[0]} episodes, mean return {demos.meta['mean_return']:.2f})")
 
@@ -80,7 +82,7 @@ def _imitate(args: argparse.Namespace) -> None:
         config = dataclasses.replace(config, steps=args.steps)
     config.validate()
     results = args.out
-    inputs = imitation_inputs(config, args.budget, results)
+    inputs = imitation_inputs(config, args.budget, results, wait=args.wait)
     final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
     print(f"run: {imitation_dir(config, args.budget, results)}")
     print(f"  TA return {final['ta_ret']:.2f} (expert {final['ref_expert']:.2f}, zero-action {final['ref_zero']:.2f}, "
@@ -101,6 +103,7 @@ def _add_expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", type=int, required=True, help="number of joints of the body (2..6)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--budget", default="default", help="budget preset that sets the training steps")
+    p.add_argument("--steps", type=int, default=None, help="override the budget's training steps")
     p.add_argument("--results", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
     _add_wait_arg(p)
 
@@ -135,7 +138,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     expert = sub.add_parser("train-expert", help="train (or reuse from the cache) a PPO expert with the true reward")
     _add_expert_args(expert)
-    expert.add_argument("--steps", type=int, default=None, help="override the budget's training steps")
     expert.set_defaults(func=_train_expert)
 
     demos = sub.add_parser("demos", help="roll the cached expert out into demonstrations D_SE")

@@ -1,4 +1,5 @@
-"""The paper's experiment grids: the configs of Tables I–IV and Fig. 4 at a budget."""
+"""The experiment grids: the configs of the paper's Tables I–IV and Fig. 4, and of Table V (beyond the paper),
+at a budget."""
 
 from __future__ import annotations
 

@@ -4,11 +4,13 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 **aligner**, written ``head+extractor[+aligner]``, e.g. ``airl+shaping+dann``:
 
 * heads: ``gail`` (eq. (1), state-only: logit = g(z_{t+1})) and ``airl`` (eq. (3)–(4): logit
-  = r_φ(z_t) + γ V_ψ(z_{t+1}) − V_ψ(z_t) − log π(a|s));
+  = r_φ(z_t) + γ V_ψ(z_{t+1}) − V_ψ(z_t) − log π(a|s)); ``gwil`` (prior art, not adversarial:
+  Gromov-Wasserstein rewards of whole episodes, on the ``raw`` extractor);
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims), ``cca`` and ``ae`` (separate extractors for the L- and
-  M-joint bodies, fitted on time-aligned SA/TA pairs);
+  M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
+  the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
 
 The agents are named ``"se"`` (the source expert's demonstrations), ``"sa"`` (the source agent,
@@ -564,6 +566,14 @@ def parse_method(text: str) -> Method:
         parts = text.split("+")
         return Method(HEADS[parts[0]], EXTRACTORS[parts[1]], ALIGNERS[parts[2]] if len(parts) == 3 else None)
     raise ValueError(f"unknown method {text!r}; known methods: {', '.join(method_names())}")
+
+
+def adversarial(text: str) -> bool:
+    """Whether a method string's head trains a discriminator (True where the registry no longer knows it)."""
+    try:
+        return parse_method(text).head.adversarial
+    except ValueError:
+        return True
 
 
 def method_label(text: str, beyond_paper: bool = False) -> str:

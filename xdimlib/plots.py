@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from . import __version__  # noqa: E402
-from .methods import method_label, parse_method  # noqa: E402
+from .methods import adversarial, method_label  # noqa: E402
 
 
 def _save(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -> list[Path]:
@@ -54,7 +54,7 @@ def attention_figure(curves: pd.DataFrame, out_dir: str | Path, notebook: str, b
 def curve_label(key: dict) -> str:
     """A legend entry for one group of runs: the method's table name and, where grouped by them, the joint counts."""
     key = dict(key)
-    if "method" in key and not parse_method(key["method"]).head.adversarial:
+    if "method" in key and not adversarial(key["method"]):
         key.pop("negatives", None)  # no discriminator, no negatives (GWIL)
     parts = [method_label(key["method"], key.get("negatives", "sa") != "sa")] if "method" in key else []
     if "expert_joints" in key and "agent_joints" in key:

@@ -74,14 +74,15 @@ def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes:
         except FileNotFoundError:
             make_demos(directory, demos, episodes)
         except CorruptFileError as err:
-            move_aside(demos, str(err))
+            move_aside(demos, str(err), then="remaking them")
             make_demos(directory, demos, episodes)
     return demos
 
 
-def reference_scores(joints: int, budget: str, results: str | Path | None = None) -> dict[str, float]:
+def reference_scores(joints: int, budget: str, results: str | Path | None = None,
+                     wait: bool = True) -> dict[str, float]:
     """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
-    _, final = get_expert(expert_config(joints, 0, budget), results, progress=False)
+    _, final = get_expert(expert_config(joints, 0, budget), results, progress=False, wait=wait)
     base = baselines(joints)
     return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
             "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
@@ -102,10 +103,11 @@ class ImitationInputs:
 
 
 def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None = None,
-                     progress: bool = True) -> ImitationInputs:
+                     progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source expert's demonstrations and the references of TA's body."""
-    demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress))
-    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results))
+    demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress,
+                                 wait=wait))
+    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results, wait))
 
 
 def imitation_spec(config: AILConfig, budget: str) -> dict:
@@ -168,10 +170,17 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
 
 
 def finished_imitation(config: AILConfig, budget: str, results: str | Path | None = None) -> dict | None:
-    """The verified final.json of a finished imitation run, or None."""
+    """The verified final.json of a finished imitation run, or None.
+
+    Where its demonstrations are missing or damaged the run cannot be checked against them: None,
+    and the run folder stays as it is (remaking the demos lets the run verify, or not, next time).
+    """
     demos = expert_dir(expert_config(config.expert_joints, 0, budget), results) / f"demos-{DEMO_EPISODES}"
-    sidecar = read_json(demos / "demos.json") if (demos / "demos.json").exists() else {}
-    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(sidecar.get("sha256")))
+    try:
+        sha256 = read_json(demos / "demos.json")["sha256"]
+    except (FileNotFoundError, CorruptFileError, KeyError, TypeError):
+        return None
+    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(sha256))
 
 
 def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | None) -> dict:

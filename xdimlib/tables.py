@@ -1,4 +1,4 @@
-"""Tables I–IV as Markdown and CSV: our mean ± 95% confidence interval over seeds beside the paper's figure.
+"""Tables I–V as Markdown and CSV: our mean ± 95% confidence interval over seeds beside the paper's figure.
 
 The confidence interval is Student's t: mean ± t(0.975, n − 1) · s / √n over the n seeds of a
 row (none for n = 1). The paper's numbers appear only in their own "paper" columns.
@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .methods import method_label, parse_method
+from .methods import adversarial, method_label
 
 # Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
 _T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
@@ -138,7 +138,7 @@ def read_table_csv(path: str | Path) -> pd.DataFrame:
 def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper_key: Callable[[dict], object]) -> list[dict]:
     rows = summarise(df, keys).to_dict("records")
     for r in rows:
-        if "method" in r and not parse_method(r["method"]).head.adversarial:
+        if "method" in r and not adversarial(r["method"]):
             r["negatives"] = "—"  # no discriminator, no negatives (GWIL)
         r["label"], r["paper_key"] = label(r), paper_key(r)
     return rows
@@ -176,7 +176,8 @@ def table2_paper(row: dict) -> tuple[float | None, float | None]:
 def table3_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:
     names = {"0.0": "0", "fixed-random": "Fixed random (one U(0,1) per run)", "random": "Random (U(0,1) per state)",
              "on-manifold": "On-manifold (a joint at θ = 0; beyond paper)"}
-    return baseline_rows(refs, 2) + _rows(df, ["insert_value", "action_prior", "negatives"], lambda r: names[r["insert_value"]],
+    return baseline_rows(refs, 2) + _rows(df, ["insert_value", "action_prior", "negatives"],
+                                          lambda r: names.get(r["insert_value"], r["insert_value"]),
                                           lambda r: r["insert_value"])
 
 
