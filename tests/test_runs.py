@@ -49,7 +49,7 @@ def test_every_method_runs_end_to_end(tiny_copy, method):
 
 
 class Fingertip(methods.SharedExtractor):
-    """The README's toy: f_η sees only the fingertip's x and y."""
+    """The toy of docs/adding-a-method.md: f_η sees only the fingertip's x and y."""
 
     name, label, paper = "fingertip", "{head}+fingertip", False
 

@@ -18,7 +18,7 @@ L joints) and ``"ta"`` (the paper's target agent, M ≤ L joints). Logits are "e
 
 Adding a method costs one class and one registry line: subclass :class:`FeatureExtractor`,
 :class:`Head` or :class:`Aligner`, then add it to ``EXTRACTORS``, ``HEADS`` or ``ALIGNERS``
-(the README's "Adding a method" section has a worked example).
+(docs/adding-a-method.md has a worked example).
 """
 
 from __future__ import annotations
