@@ -142,14 +142,20 @@ def test_damaged_demonstrations_and_experts_are_moved_aside_and_remade(tiny_copy
     assert "best.pt does not match" in capsys.readouterr().err and final["steps"] == 6400
 
 
-@pytest.mark.slow
-def test_resume_drops_a_partial_last_metrics_row_and_reports_it(tiny_copy, monkeypatch, capsys):
+def _killed_after_its_first_checkpoints(results: Path, monkeypatch) -> tuple[AILConfig, runs.ImitationInputs]:
+    """A 2000-step run killed in its fourth iteration (after the checkpoint at 1200 steps)."""
     config = dataclasses.replace(CONFIG, steps=2000)
-    inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
+    inputs = runs.imitation_inputs(config, TINY_BUDGET, results, progress=False)
     kill_at_call(monkeypatch, AILTrainer, "iterate", 4)
     with pytest.raises(KeyboardInterrupt):
-        runs.run_imitation(config, inputs, tiny_copy, progress=False)
+        runs.run_imitation(config, inputs, results, progress=False)
     monkeypatch.undo()
+    return config, inputs
+
+
+@pytest.mark.slow
+def test_resume_drops_a_partial_last_metrics_row_and_reports_it(tiny_copy, monkeypatch, capsys):
+    config, inputs = _killed_after_its_first_checkpoints(tiny_copy, monkeypatch)
     metrics = runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "metrics.csv"
     with open(metrics, "a") as f:
         f.write("0.5,1.2")  # a crash mid-append
@@ -216,12 +222,7 @@ def test_two_processes_on_one_config_train_it_once(tiny_copy):
 
 @pytest.mark.slow
 def test_no_resume_moves_an_unfinished_run_aside(tiny_copy, monkeypatch, capsys):
-    config = dataclasses.replace(CONFIG, steps=2000)
-    inputs = runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False)
-    kill_at_call(monkeypatch, AILTrainer, "iterate", 4)
-    with pytest.raises(KeyboardInterrupt):
-        runs.run_imitation(config, inputs, tiny_copy, progress=False)
-    monkeypatch.undo()
+    config, inputs = _killed_after_its_first_checkpoints(tiny_copy, monkeypatch)
     directory = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
     final = runs.run_imitation(config, inputs, tiny_copy, progress=False, resume=False)
     assert f"asked not to resume; moved {directory} aside to {directory}.restarted-1" in capsys.readouterr().err

@@ -273,7 +273,7 @@ class CCA(FeatureExtractor):
         super().__init__(config, demos_obs)
         L, M = self.expert_layout, self.agent_layout
         self.norm_sa, self.norm_ta = Normalizer(L.dim, flat_states(demos_obs)), Normalizer(M.dim)
-        self.out_dim = M.dim if M.num_joints < L.num_joints else L.dim
+        self.out_dim = M.dim  # M ≤ L: as many canonical directions as the smaller body has dims
         self.register_buffer("w_sa", torch.zeros(L.dim, self.out_dim))
         self.register_buffer("w_ta", torch.zeros(M.dim, self.out_dim))
 
