@@ -40,12 +40,14 @@ run_pipeline() {
   local jobs="" only=""
   while [[ $# -gt 0 ]]; do
     case $1 in
-      --jobs) jobs=${2:?--jobs needs a number}; shift 2 ;;
-      --only) only=${2:?--only needs a notebook name}; shift 2 ;;
+      --jobs) [[ $# -ge 2 ]] || die "--jobs needs a number"; jobs=$2; shift 2 ;;
+      --only) [[ $# -ge 2 ]] || die "--only needs a notebook name"; only=$2; shift 2 ;;
       *) die "unknown option for --$budget: $1" ;;
     esac
   done
   setup
+  "$PY" -m xdimlib.options --budget "$budget" ${jobs:+--jobs "$jobs"} || exit 2
+  [[ -z $only || -f notebooks/$only.ipynb ]] || die "--only: no notebook named $only in notebooks/"
   local figures=$ROOT/figures
   [[ $budget == quick ]] && figures=$ROOT/figures/quick
   local executed=$figures/notebooks
@@ -70,7 +72,6 @@ run_pipeline() {
     fi
     ran=$((ran + 1))
   done
-  [[ -n $only && $ran == 0 ]] && die "no notebook named $only in notebooks/"
   if [[ $ran == 0 ]]; then
     echo "run_all.sh: no notebooks in notebooks/ yet; ran the environment benchmark instead:"
     "$VENV/bin/xdim" bench envs --repeats 3

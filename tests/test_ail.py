@@ -1,4 +1,5 @@
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -272,3 +273,52 @@ def test_gwil_trains_ta_alone_on_episode_rewards(rng, monkeypatch):
         AILConfig(method="gwil+raw", ppo=dataclasses.replace(SMALL_PPO, num_steps=25, minibatch_size=200)).validate()
     with pytest.raises(ValueError, match="unknown method 'gwil\\+shaping'"):
         AILConfig(method="gwil+shaping").validate()
+
+
+def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
+    """SA and TA alike on the common dims, apart on the joints: the gate closes the inserted joint and stays
+    open on the fingertip and target; the discriminator's loss never moves the gate."""
+    config = AILConfig(method="gail+gate", negatives="ta", insert_value="on-manifold")
+    trainer_demos = rng.normal(size=(50, 15)).astype(np.float32)
+    disc = Discriminator(config, trainer_demos)
+    ex, L, M = disc.extractor, StateLayout(3), StateLayout(2)
+    common = rng.normal(size=(400, 6)).astype(np.float32)
+    sa_obs = np.concatenate([rng.normal(size=(400, 9)).astype(np.float32), common], -1)
+    ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common], -1)
+    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(100):
+        row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    inserted = [f"gate[{n}]" for n in np.array(L.names)[L.joint(1)]]
+    kept = [f"gate[{n}]" for n in StateLayout.COMMON]
+    assert max(row[k] for k in inserted) < 0.5 < min(row[k] for k in kept)
+    gate = ex.gate.detach().clone()
+    disc.logits(torch.randn(8, 15), torch.randn(8, 15), torch.zeros(8), "ta").sum().backward()
+    disc.optimizer.step()
+    torch.testing.assert_close(ex.gate.detach(), gate)
+    assert not {id(p) for p in disc.optimizer.param_groups[0]["params"]} & {id(ex.gate)}
+
+
+def test_a_closed_gate_carries_no_information(rng):
+    """With a dim's gate shut, f_η's input there is the same noise whatever the state holds."""
+    disc = Discriminator(AILConfig(method="gail+gate"), rng.normal(size=(50, 15)).astype(np.float32))
+    ex = disc.extractor
+    with torch.no_grad():
+        ex.gate[0] = -1e4
+    x = torch.zeros(4, 15)
+    noise = ex.noise.get_state()
+    a = ex.gated(ex.norm(x), torch.sigmoid(ex.gate))
+    ex.noise.set_state(noise)
+    b = ex.gated(ex.norm(x + torch.eye(15)[0] * 100), torch.sigmoid(ex.gate))
+    torch.testing.assert_close(a[:, 0], b[:, 0])
+    assert not torch.allclose(a[:, 1:], ex.norm(x)[:, 1:] * torch.sigmoid(ex.gate[1:]))  # open gates: noisy too
+
+
+def test_method_constants_are_part_of_the_run_identity(monkeypatch):
+    from xdimlib.runs import imitation_spec
+    gate, common = AILConfig(method="gail+gate"), AILConfig(method="gail+common")
+    assert "method_settings" not in imitation_spec(common, "quick")
+    before = imitation_spec(gate, "quick")
+    assert before["method_settings"]["gate.KEEP_PRICE"] == methods.Gate.KEEP_PRICE
+    monkeypatch.setattr(methods.Gate, "KEEP_PRICE", 0.5)
+    assert imitation_spec(gate, "quick") != before

@@ -17,7 +17,6 @@ under GAIL and r_φ(z_{t+1}) under AIRL. An optional action prior adds −c·Σa
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from . import options
 from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
@@ -110,16 +110,14 @@ class AILConfig:
         check_value(self.insert_value)
         if self.negatives not in NEGATIVES:
             raise ValueError(f"negatives must be one of {', '.join(NEGATIVES)}, got {self.negatives!r}")
-        for name in ("steps", "curve_points", "curve_episodes", "checkpoints"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        options.steps(self.steps)
+        options.seed(self.seed)
+        for name in ("curve_points", "curve_episodes", "checkpoints"):
+            options.positive_int(getattr(self, name), name)
         if self.attention and not method.extractor.shared:
             shared = ", ".join(n for n, e in EXTRACTORS.items() if e.shared)
             raise ValueError(f"attention needs a shared extractor ({shared}), not {method.extractor.name!r}")
-        if not (isinstance(self.action_prior, (int, float)) and math.isfinite(self.action_prior)
-                and self.action_prior >= 0):
-            raise ValueError(f"action_prior must be a finite number ≥ 0, got {self.action_prior!r}")
+        options.action_prior(self.action_prior)
         if method.extractor.paired and self.ppo.num_envs < 2:
             raise ValueError(f"{method.extractor.name} needs time-aligned SA/TA pairs: ppo.num_envs must be ≥ 2")
         if not method.head.adversarial and self.ppo.num_steps != EPISODE_STEPS:
@@ -150,9 +148,8 @@ class Discriminator(nn.Module):
         self.extractor = method.extractor(config, demos_obs)
         self.head = method.head(self.extractor.out_dim, config)
         self.aligner = method.aligner(self.extractor.out_dim, config) if method.aligner else None
-        trained = [m for m in (self.extractor, self.head, self.aligner)
-                   if m is not None and (m is not self.extractor or method.extractor.trained_by_discriminator)]
-        params = [p for m in trained for p in m.parameters()]
+        params = self.extractor.discriminator_parameters() + [
+            p for m in (self.head, self.aligner) if m is not None for p in m.parameters()]
         self.optimizer = torch.optim.Adam(params, lr=config.disc.learning_rate) if params else None
 
     def logits(self, x: torch.Tensor, x_next: torch.Tensor, log_pi: torch.Tensor, agent: AgentName) -> torch.Tensor:
@@ -218,7 +215,7 @@ class AILTrainer:
                              f"expert_joints={L}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = ((method.head.adversarial and "sa" in self.negatives) or method.aligner is not None
-                    or method.extractor.paired)
+                    or method.extractor.paired or method.extractor.needs_sa)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
         # score L-joint actions, so with TA among the negatives the logit is f alone (state-only AIRL)
         self.use_log_pi = method.head.uses_log_pi and self.negatives == ("sa",)

@@ -4,10 +4,39 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
+from collections.abc import Callable
 
+from . import options
 from .ail import NEGATIVES
 from .shaping import VALUE_NAMES
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: 'xdim imitate: error: --seed must be …', status 2, no usage dump."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        message = re.sub(r"^argument (\S+): (?=\1)", "", message)  # a rule's message names its flag already
+        self.exit(2, f"{self.prog}: error: {message.removeprefix('argument ')} (see {self.prog} --help)\n")
+
+
+def rule(check: Callable, flag: str) -> Callable[[str], object]:
+    """An argparse ``type`` from an ``options`` rule, its messages naming ``flag``."""
+    def parse(text: str) -> object:
+        try:
+            return check(text, flag)
+        except options.OptionError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    parse.__name__ = flag
+    return parse
+
+
+def _flag_names(message: str, fields: dict[str, str]) -> str:
+    """A config's message with its field names written as the flags that set them."""
+    for field, flag in fields.items():
+        message = re.sub(rf"\b{field}\b", flag, message)
+    return message
 
 
 def _bench_envs(args: argparse.Namespace) -> None:
@@ -71,16 +100,43 @@ def _parse_value(text: str):
                                          f"{text!r}")
 
 
-def _imitate(args: argparse.Namespace) -> None:
+IMITATE_FLAGS = {"expert_joints": "--expert-joints", "agent_joints": "--agent-joints", "insert_slot": "--insert-slot",
+                 "insert_value": "--insert-value", "negatives": "--negatives", "attention": "--attention",
+                 "action_prior": "--action-prior", "steps": "--steps", "seed": "--seed", "method": "--method"}
+
+
+def _imitation_config(args: argparse.Namespace):
+    """The run's config from the flags, every flag and combination checked (one line naming the flags)."""
     from .grids import imitation_config
-    from .runs import imitation_dir, imitation_inputs, run_imitation
+    from .methods import parse_method
+    method = parse_method(args.method)
+    shaping = [flag for flag, value in (("--insert-slot", args.insert_slot), ("--insert-value", args.insert_value))
+               if value is not None]
+    mean = "mean" if len(shaping) > 1 else "means"
+    if shaping and args.expert_joints == args.agent_joints:
+        raise options.OptionError(f"{' and '.join(shaping)} {mean} nothing when --expert-joints equals --agent-joints "
+                                  f"({args.expert_joints}): nothing is inserted")
+    if shaping and not method.extractor.shapes:
+        raise options.OptionError(f"{' and '.join(shaping)} {mean} nothing for {args.method}: its extractor "
+                                  f"({method.extractor.name}) does not shape states")
+    if args.negatives is not None and not method.head.adversarial:
+        raise options.OptionError(f"--negatives means nothing for {args.method}: it has no discriminator")
+    fields = {"insert_slot": args.insert_slot, "insert_value": args.insert_value, "negatives": args.negatives}
     config = imitation_config(args.budget, args.method, args.seed, expert_joints=args.expert_joints,
-                              agent_joints=args.agent_joints, insert_slot=args.insert_slot,
-                              insert_value=args.insert_value, attention=args.attention, negatives=args.negatives,
-                              action_prior=args.action_prior)
+                              agent_joints=args.agent_joints, attention=args.attention,
+                              action_prior=args.action_prior, **{k: v for k, v in fields.items() if v is not None})
     if args.steps is not None:
         config = dataclasses.replace(config, steps=args.steps)
-    config.validate()
+    try:
+        config.validate()
+    except ValueError as err:
+        raise options.OptionError(_flag_names(str(err), IMITATE_FLAGS)) from None
+    return config
+
+
+def _imitate(args: argparse.Namespace) -> None:
+    from .runs import imitation_dir, imitation_inputs, run_imitation
+    config = _imitation_config(args)
     results = args.out
     inputs = imitation_inputs(config, args.budget, results, wait=args.wait)
     final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
@@ -100,12 +156,23 @@ def _check_figures(args: argparse.Namespace) -> None:
 
 
 def _add_expert_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--joints", type=int, required=True, help="number of joints of the body (2..6)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--budget", default="default", help="budget preset that sets the training steps")
-    p.add_argument("--steps", type=int, default=None, help="override the budget's training steps")
-    p.add_argument("--results", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
+    p.add_argument("--joints", type=rule(options.joints, "--joints"), required=True,
+                   help="number of joints of the body (2..6)")
+    p.add_argument("--seed", type=rule(options.seed, "--seed"), default=0)
+    _add_budget_arg(p, "budget preset that sets the training steps")
+    p.add_argument("--steps", type=rule(options.steps, "--steps"), default=None,
+                   help="override the budget's training steps")
+    _add_results_arg(p, "--results")
     _add_wait_arg(p)
+
+
+def _add_budget_arg(p: argparse.ArgumentParser, help: str) -> None:
+    p.add_argument("--budget", type=rule(options.budget, "--budget"), default="default", help=help)
+
+
+def _add_results_arg(p: argparse.ArgumentParser, flag: str) -> None:
+    p.add_argument(flag, type=rule(options.writable_folder, flag), default=None,
+                   help="results folder (default: $XDIM_RESULTS or results/)")
 
 
 def _add_wait_arg(p: argparse.ArgumentParser) -> None:
@@ -113,27 +180,33 @@ def _add_wait_arg(p: argparse.ArgumentParser) -> None:
                    help="wait for another process training the same run, then reuse its result (default: on)")
 
 
+def _add_bench_args(p: argparse.ArgumentParser, steps: int | None, repeats: int) -> None:
+    if steps is not None:
+        p.add_argument("--steps", type=rule(options.steps, "--steps"), default=steps)
+    p.add_argument("--repeats", type=rule(lambda v, n: options.positive_int(v, n, 1000), "--repeats"),
+                   default=repeats)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .methods import method_names
-    parser = argparse.ArgumentParser(prog="xdim", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = Parser(prog="xdim", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     bench = sub.add_parser("bench", help="throughput benchmarks, printed as ratios measured in one run")
-    bench_sub = bench.add_subparsers(dest="bench", required=True)
+    bench_sub = bench.add_subparsers(dest="bench", required=True, parser_class=Parser)
     envs = bench_sub.add_parser("envs", help="raw MuJoCo vs gymnasium vs our single and batched reacher")
-    envs.add_argument("--num-envs", type=int, default=64)
-    envs.add_argument("--joints", type=int, default=2)
-    envs.add_argument("--repeats", type=int, default=5)
+    envs.add_argument("--num-envs", type=rule(lambda v, n: options.positive_int(v, n, 4096), "--num-envs"),
+                      default=64)
+    envs.add_argument("--joints", type=rule(options.joints, "--joints"), default=2)
+    _add_bench_args(envs, None, 5)
     envs.set_defaults(func=_bench_envs)
     ppo = bench_sub.add_parser("ppo", help="end-to-end PPO training env-steps/s beside the raw simulator")
-    ppo.add_argument("--joints", type=int, default=2)
-    ppo.add_argument("--steps", type=int, default=320_000)
-    ppo.add_argument("--repeats", type=int, default=3)
+    ppo.add_argument("--joints", type=rule(options.joints, "--joints"), default=2)
+    _add_bench_args(ppo, 320_000, 3)
     ppo.set_defaults(func=_bench_ppo)
     ail = bench_sub.add_parser("ail", help="imitation env-steps/s (SA + TA + discriminator) beside plain PPO")
-    ail.add_argument("--method", default="airl+shaping")
-    ail.add_argument("--steps", type=int, default=192_000)
-    ail.add_argument("--repeats", type=int, default=3)
+    ail.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping")
+    _add_bench_args(ail, 192_000, 3)
     ail.set_defaults(func=_bench_ail)
 
     expert = sub.add_parser("train-expert", help="train (or reuse from the cache) a PPO expert with the true reward")
@@ -142,24 +215,30 @@ def build_parser() -> argparse.ArgumentParser:
 
     demos = sub.add_parser("demos", help="roll the cached expert out into demonstrations D_SE")
     _add_expert_args(demos)
-    demos.add_argument("--episodes", type=int, default=100)
+    demos.add_argument("--episodes", type=rule(lambda v, n: options.positive_int(v, n, 100_000), "--episodes"),
+                       default=100)
     demos.set_defaults(func=_demos)
 
     im = sub.add_parser("imitate", help="one cross-dimension imitation run (cached under the results folder)")
-    im.add_argument("--method", default="airl+shaping", help=f"one of: {', '.join(method_names())}")
-    im.add_argument("--expert-joints", type=int, default=3)
-    im.add_argument("--agent-joints", type=int, default=2)
-    im.add_argument("--insert-slot", type=_parse_slot, default=1, help="1|2|3|...|random, or a comma list")
-    im.add_argument("--insert-value", type=_parse_value, default=0.0,
-                    help="a number, fixed-random, random or on-manifold (a joint at θ = 0)")
-    im.add_argument("--negatives", choices=NEGATIVES, default="sa",
-                    help="the discriminator's negatives: sa (the paper), ta (TA's own transitions) or both")
+    im.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping",
+                    help=f"one of: {', '.join(method_names())}")
+    im.add_argument("--expert-joints", type=rule(options.joints, "--expert-joints"), default=3)
+    im.add_argument("--agent-joints", type=rule(options.joints, "--agent-joints"), default=2)
+    im.add_argument("--insert-slot", type=_parse_slot, default=None,
+                    help="1|2|3|...|random, or a comma list (default 1; state shaping only)")
+    im.add_argument("--insert-value", type=_parse_value, default=None,
+                    help="a number, fixed-random, random or on-manifold (a joint at θ = 0; default 0; state shaping "
+                         "only)")
+    im.add_argument("--negatives", choices=NEGATIVES, default=None,
+                    help="the discriminator's negatives: sa (the paper, default), ta (TA's own transitions) or both")
     im.add_argument("--attention", action="store_true", help="learn the attention vector (eq. 16-17)")
-    im.add_argument("--action-prior", type=float, default=0.0, help="c of the -c*sum(a^2) added to learned rewards")
-    im.add_argument("--steps", type=int, default=None, help="env steps per agent (default: the budget's)")
-    im.add_argument("--budget", default="default", help="budget preset of the experts (and of --steps if not given)")
-    im.add_argument("--seed", type=int, default=0)
-    im.add_argument("--out", default=None, help="results folder (default: $XDIM_RESULTS or results/)")
+    im.add_argument("--action-prior", type=rule(options.action_prior, "--action-prior"), default=0.0,
+                    help="c of the -c*sum(a^2) added to learned rewards")
+    im.add_argument("--steps", type=rule(options.steps, "--steps"), default=None,
+                    help="env steps per agent (default: the budget's)")
+    _add_budget_arg(im, "budget preset of the experts (and of --steps if not given)")
+    im.add_argument("--seed", type=rule(options.seed, "--seed"), default=0)
+    _add_results_arg(im, "--out")
     im.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                     help="resume an interrupted run from its checkpoint (default: on)")
     _add_wait_arg(im)
@@ -172,13 +251,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cache import RunLockedError
-    args = build_parser().parse_args(argv)
+    """Run a command: status 0, 2 for a bad input or a damaged/locked run (one line on stderr, nothing written),
+    1 for a file that cannot be written, 130 when interrupted (the run resumes from its last checkpoint)."""
+    try:
+        from .cache import RunLockedError
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("xdim: interrupted before any work started", file=sys.stderr)
+        return 130
     try:
         args.func(args)
     except (ValueError, FileNotFoundError, FloatingPointError, RunLockedError) as err:
         print(f"xdim: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        print(f"xdim: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as err:
+        print(f"xdim: {err or 'interrupted'}", file=sys.stderr)
+        return 130
     return 0
 
 

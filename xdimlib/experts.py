@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from . import options
 from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
@@ -67,8 +68,8 @@ class ExpertConfig:
 
     def validate(self) -> None:
         check_num_joints(self.joints, "joints")
-        if not isinstance(self.total_steps, int) or self.total_steps <= 0:
-            raise ValueError(f"ExpertConfig.total_steps must be a positive integer, got {self.total_steps!r}")
+        options.steps(self.total_steps, "total_steps")
+        options.seed(self.seed)
         self.ppo.validate()
 
     def to_dict(self) -> dict:
@@ -162,6 +163,7 @@ def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = DEMO_EPI
     sidecar ``demos.json`` (joints, seed, the arrays' sha256, expert checkpoint hash, mean return,
     version, layout).
     """
+    options.positive_int(episodes, "episodes", 100_000)
     expert_dir, out = Path(expert_dir), Path(out)
     agent = load_expert(expert_dir)
     joints = agent.log_std.shape[0]

@@ -8,7 +8,8 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
   Gromov-Wasserstein rewards of whole episodes, on the ``raw`` extractor);
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
-  only the joint-independent dims), ``cca`` and ``ae`` (separate extractors for the L- and
+  only the joint-independent dims), ``gate`` (beyond the paper: shaping with a learned gate per dim
+  that closes the dims telling SA from TA), ``cca`` and ``ae`` (separate extractors for the L- and
   M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
   the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
@@ -145,8 +146,9 @@ class FeatureExtractor(nn.Module):
 
     The trainer calls :meth:`prepare` once per rollout (raw states to what :meth:`features`
     takes), :meth:`fit` once per iteration on the time-aligned SA/TA rollouts, and the
-    discriminator calls :meth:`features`. Parameters are trained by the discriminator's loss
-    unless ``trained_by_discriminator`` is False (then :meth:`fit` trains them).
+    discriminator calls :meth:`features`. The discriminator's loss trains
+    :meth:`discriminator_parameters` (every parameter unless a subclass says otherwise; the rest
+    :meth:`fit` trains).
     """
 
     name: ClassVar[str]
@@ -159,9 +161,14 @@ class FeatureExtractor(nn.Module):
     """One network for every agent's features (what attention and the aligners need)."""
     paired: ClassVar[bool] = False
     """:meth:`fit` needs time-aligned SA/TA pairs (several parallel envs)."""
-    trained_by_discriminator: ClassVar[bool] = True
+    shapes: ClassVar[bool] = False
+    """TA's states are shaped (``insert_slot`` and ``insert_value`` apply)."""
+    needs_sa: ClassVar[bool] = False
+    """:meth:`fit` reads SA's rollouts (so SA is trained whatever the negatives); implied by ``paired``."""
     heads: ClassVar[tuple[str, ...] | None] = None
     """The heads it serves (None: every head)."""
+    SETTINGS: ClassVar[tuple[str, ...]] = ()
+    """The names of the class constants that change results (part of every run's identity)."""
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__()
@@ -190,6 +197,10 @@ class FeatureExtractor(nn.Module):
     def input_names(self) -> list[str]:
         """The names of the dims the extractor reads (the attention vector's dims)."""
         return self.expert_layout.names
+
+    def discriminator_parameters(self) -> list[nn.Parameter]:
+        """The parameters the discriminator's loss trains."""
+        return list(self.parameters())
 
     def attention_weights(self) -> np.ndarray | None:
         """softmax(b) of eq. (16)–(17), or None when attention is off."""
@@ -227,7 +238,7 @@ class SharedExtractor(FeatureExtractor):
 class Shaping(SharedExtractor):
     """State shaping (eq. (8), (14)): TA's states get the L-joint layout, then one f_η serves every agent."""
 
-    name, label = "shaping", "{head}+StateShaping"
+    name, label, shapes = "shaping", "{head}+StateShaping", True
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__(config, demos_obs)
@@ -258,6 +269,98 @@ class Common(SharedExtractor):
 
     def input_names(self) -> list[str]:
         return list(StateLayout.COMMON)
+
+
+class PerDimClassifier(nn.Module):
+    """One small classifier per dim (one hidden layer of ``hidden``, ReLU), each reading its own dim only:
+    (B, D) inputs to (B, D) logits. Each sees a marginal, so a dim that tells two groups apart is found
+    whatever the other dims do."""
+
+    def __init__(self, dim: int, hidden: int):
+        super().__init__()
+        self.w1 = nn.Parameter(torch.empty(dim, hidden).uniform_(-1, 1))
+        self.b1 = nn.Parameter(torch.empty(dim, hidden).uniform_(-1, 1))
+        bound = hidden ** -0.5
+        self.w2 = nn.Parameter(torch.empty(dim, hidden).uniform_(-bound, bound))
+        self.b2 = nn.Parameter(torch.empty(dim).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (torch.relu(x[..., None] * self.w1 + self.b1) * self.w2).sum(-1) + self.b2
+
+
+class Gate(Shaping):
+    """Beyond the paper: state shaping with a learned gate on every dim, not told the layout. Each
+    standardised dim x_d reaches f_η as g_d·x_d + (1 − g_d)·ε (ε ~ N(0, 1) drawn afresh per sample,
+    g = σ(w)), so a closed gate carries no information. Per dim, a classifier learns SA's from TA's
+    gated next states by that dim alone; each gate is trained to defeat its dim's classifier (gradient
+    reversal) while paying ``KEEP_PRICE`` for closing: it keeps the dims on which the two bodies look
+    alike and closes the ones that tell them apart (the inserted joint, the joints the bodies move
+    differently). The discriminator's loss trains f_η and the head only; ``fit`` reports ``gate[dim]``."""
+
+    name, label, paper, needs_sa = "gate", "{head}+StateShaping+learned gate", False, True
+    SETTINGS = ("KEEP_PRICE", "GATE_INIT", "GATE_LR")
+    KEEP_PRICE = 0.05
+    """The price of closing a dim in the gate's loss, against its classifier's loss (nats)."""
+    GATE_INIT = 3.0
+    """w at the start: every gate σ(3) ≈ 0.95 open."""
+    GATE_LR = 0.01
+    """Adam's step size for w and the classifiers: some 600 of the ``disc.steps`` per iteration (half a
+    default-budget run) at most to close a gate from GATE_INIT."""
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        dim = len(self.input_names())
+        self.gate = nn.Parameter(torch.full((dim,), self.GATE_INIT))
+        self.domain = PerDimClassifier(dim, config.disc.hidden)
+        self.gate_optimizer = torch.optim.Adam([self.gate, *self.domain.parameters()], lr=self.GATE_LR)
+        self.noise = torch.Generator().manual_seed(streams(config.seed, IMITATION_STREAMS)["gate"])
+
+    def gated(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """g·x + (1 − g)·ε on standardised states."""
+        return g * x + (1 - g) * torch.randn(x.shape, generator=self.noise)
+
+    def mask(self) -> torch.Tensor:
+        """What f_η gets of each dim: all of it where the gate is more open than closed, only noise elsewhere."""
+        return (self.gate.detach() > 0).float()
+
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
+        x = self.gated(self.norm(x), self.mask())
+        if self.attention is not None:
+            x = torch.softmax(self.attention, 0) * x
+        return self.f_eta(x)
+
+    def discriminator_parameters(self) -> list[nn.Parameter]:
+        return [p for n, p in self.named_parameters() if not n.startswith(("gate", "domain"))]
+
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        """``disc.steps`` minibatch steps of the per-dim classifiers and, reversed, the gates; SA is class 0."""
+        c = self.config.disc
+        x_sa = self.norm(self.prepare(flat_states(sa.next_obs), "sa"))
+        x_ta = self.norm(self.prepare(flat_states(ta.next_obs), "ta", ta.episode.reshape(-1)))
+        b = min(c.batch_size, x_ta.shape[0])
+        for _ in range(c.steps):
+            i_sa, i_ta = (torch.randint(x.shape[0], (b,), generator=generator) for x in (x_sa, x_ta))
+            g = torch.sigmoid(self.gate)
+            d_sa = self.domain(grad_reverse(self.gated(x_sa[i_sa], g)))
+            d_ta = self.domain(grad_reverse(self.gated(x_ta[i_ta], g)))
+            per_dim = (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa), reduction="none")
+                       + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta), reduction="none")).mean(0)
+            loss = per_dim.sum() + self.KEEP_PRICE * (1 - g).sum()
+            self.gate_optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.gate_optimizer.step()
+        g = torch.sigmoid(self.gate.detach())
+        return {"gate_domain_loss": per_dim.mean().item(),
+                **{f"gate[{n}]": float(v) for n, v in zip(self.input_names(), g)}}
+
+    def get_extra_state(self) -> dict:
+        return {"shaper": self.shaper.rng_state(), "noise": self.noise.get_state(),
+                "optimizer": self.gate_optimizer.state_dict()}
+
+    def set_extra_state(self, state: dict) -> None:
+        self.shaper.set_rng_state(state["shaper"])
+        self.noise.set_state(state["noise"])
+        self.gate_optimizer.load_state_dict(state["optimizer"])
 
 
 class CCA(FeatureExtractor):
@@ -326,7 +429,7 @@ class Autoencoders(FeatureExtractor):
     """Gupta et al.: an autoencoder per body, trained on time-aligned pairs by both reconstruction errors
     + ‖z_SA − z_TA‖²; the discriminator sees the encoders' detached codes."""
 
-    name, label, paired, trained_by_discriminator = "ae", "AE [Gupta+] ({head})", True, False
+    name, label, paired = "ae", "AE [Gupta+] ({head})", True
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__(config, demos_obs)
@@ -340,6 +443,9 @@ class Autoencoders(FeatureExtractor):
     def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
         z = self.enc_ta(self.norm_ta(x)) if agent == "ta" else self.enc_sa(self.norm_sa(x))
         return z.detach()
+
+    def discriminator_parameters(self) -> list[nn.Parameter]:
+        return []  # trained by :meth:`fit` alone
 
     def loss(self, s_sa: torch.Tensor, s_ta: torch.Tensor) -> torch.Tensor:
         """Both reconstruction errors + ‖z_SA − z_TA‖² on time-aligned pairs."""
@@ -514,7 +620,7 @@ class Mmd(Aligner):
 
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
-                                                  "common": Common, "cca-aligned": AlignedCCA,
+                                                  "common": Common, "gate": Gate, "cca-aligned": AlignedCCA,
                                                   "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
@@ -546,6 +652,11 @@ class Method:
     @property
     def label(self) -> str:
         return self.display()
+
+    def settings(self) -> dict[str, float]:
+        """The components' constants that change results, e.g. {'gate.KEEP_PRICE': 0.05} (empty for most)."""
+        return {f"{c.name}.{n}": getattr(c, n) for c in (self.head, self.extractor, self.aligner)
+                if c is not None for n in getattr(c, "SETTINGS", ())}
 
 
 def _fits(head: type[Head], extractor: type[FeatureExtractor]) -> bool:

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Protocol
 
@@ -70,7 +71,8 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
     ``finish(directory)`` runs once training is done and returns the results and the names of the
     artefact files it vouches for; final.json holds them with ``steps``, ``env_steps``, ``wall_time_s`` and
     ``artefacts`` (name → sha256, metrics.csv included). A checkpoint that cannot be read, or a
-    metrics file that does not match it, raises CorruptFileError naming the file.
+    metrics file that does not match it, raises CorruptFileError naming the file. Ctrl-C raises
+    RunInterrupted and a failed write RunWriteError, each saying where a rerun resumes.
     """
     ckpt, elapsed0 = directory / "checkpoint.pt", 0.0
     if ckpt.exists():
@@ -83,27 +85,60 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
     metrics = MetricsCSV(directory / "metrics.csv", resume_step=trainer.steps if trainer.steps else None)
     next_eval = schedule.next_after(trainer.steps, schedule.eval_every)
     next_ckpt = schedule.next_after(trainer.steps, schedule.checkpoint_every)
+    saved = trainer.steps  # where a rerun resumes from
     bar = tqdm(total=schedule.total_steps, initial=trainer.steps, unit="step", unit_scale=True, disable=not progress,
                desc=desc, mininterval=2.0)
     start, start_env_steps = time.time(), trainer.env_steps
-    while trainer.steps < schedule.total_steps:
-        row = trainer.iterate()
-        row["steps_per_s"] = (trainer.env_steps - start_env_steps) / (time.time() - start)
-        if trainer.steps >= next_eval or trainer.steps >= schedule.total_steps:
-            next_eval += schedule.eval_every
-            row.update(trainer.evaluate())
-        else:
-            row.update(dict.fromkeys(trainer.eval_columns, float("nan")))
-        metrics.append(row)
-        bar.update(trainer.steps - bar.n)
-        bar.set_postfix(trainer.progress(row), refresh=False)
-        if next_ckpt <= trainer.steps < schedule.total_steps:
-            next_ckpt += schedule.checkpoint_every
-            save_checkpoint(ckpt, {"trainer": trainer.state_dict(), "elapsed": elapsed0 + time.time() - start})
-    bar.close()
-    results, artefacts = finish(directory)
-    final = {**results, "steps": trainer.steps, "env_steps": trainer.env_steps, "wall_time_s": elapsed0 + time.time() - start,
-             "artefacts": {name: file_sha256(directory / name) for name in [*artefacts, "metrics.csv"]}}
-    write_json(directory / "final.json", final)
+    try:
+        while trainer.steps < schedule.total_steps:
+            row = trainer.iterate()
+            row["steps_per_s"] = (trainer.env_steps - start_env_steps) / (time.time() - start)
+            if trainer.steps >= next_eval or trainer.steps >= schedule.total_steps:
+                next_eval += schedule.eval_every
+                row.update(trainer.evaluate())
+            else:
+                row.update(dict.fromkeys(trainer.eval_columns, float("nan")))
+            with _writing("metrics row", directory, saved):
+                metrics.append(row)
+            bar.update(trainer.steps - bar.n)
+            bar.set_postfix(trainer.progress(row), refresh=False)
+            if next_ckpt <= trainer.steps < schedule.total_steps:
+                next_ckpt += schedule.checkpoint_every
+                with _writing("checkpoint", directory, saved):
+                    save_checkpoint(ckpt, {"trainer": trainer.state_dict(), "elapsed": elapsed0 + time.time() - start})
+                saved = trainer.steps
+        with _writing("results", directory, saved):
+            results, artefacts = finish(directory)
+            final = {**results, "steps": trainer.steps, "env_steps": trainer.env_steps,
+                     "wall_time_s": elapsed0 + time.time() - start,
+                     "artefacts": {name: file_sha256(directory / name) for name in [*artefacts, "metrics.csv"]}}
+            write_json(directory / "final.json", final)
+    except KeyboardInterrupt:
+        raise RunInterrupted(f"interrupted at step {trainer.steps:,} of {schedule.total_steps:,} ({directory}); "
+                             f"rerun the same command to resume from step {saved:,}") from None
+    finally:
+        bar.close()  # before any message: the bar's line ends
     ckpt.unlink(missing_ok=True)  # the artefacts hold the finished state
     return final
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during training; the message says where the run stopped and how to resume."""
+
+
+class RunWriteError(OSError):
+    """A run's file could not be written (disk full, permission, read-only, not a folder); the run resumes."""
+
+
+@contextmanager
+def _writing(what: str, directory: Path, saved: int) -> Iterator[None]:
+    """Name the run, the file and the cause of a failed write, and where a rerun resumes."""
+    try:
+        yield
+    except OSError as err:
+        if isinstance(err, RunWriteError):
+            raise
+        cause = err.strerror or type(err).__name__
+        path = f" {err.filename}" if err.filename else ""
+        raise RunWriteError(f"could not write the {what} of run {directory}:{path}: {cause}; nothing before it is "
+                            f"lost: fix the cause and rerun the same command to resume from step {saved:,}") from err

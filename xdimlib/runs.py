@@ -111,8 +111,10 @@ def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None 
 
 
 def imitation_spec(config: AILConfig, budget: str) -> dict:
-    """The full identity of an imitation run: its config, the experts its inputs come from, the evaluation."""
-    return {"kind": "imitation", "ail": config.to_dict(),
+    """The full identity of an imitation run: its config, its method's constants (where it has any), the experts
+    its inputs come from, the evaluation."""
+    settings = config.components.settings()
+    return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
             "demos": {"expert": expert_spec(expert_config(config.expert_joints, 0, budget)),
                       "episodes": DEMO_EPISODES, "seed": DEMO_SEED},
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}

@@ -9,7 +9,10 @@ An imitation run's streams (``IMITATION_STREAMS``, in this order):
 * ``discriminator``: the initialisation of the discriminator's networks (extractor, head, aligner).
 * ``minibatches``: the discriminator's and the autoencoders' minibatch draws.
 * ``shaping``: state shaping's random slots and values.
+* ``gate``: the noise of the learned gate (the ``gate`` extractor).
 
+Names are appended, never inserted: ``SeedSequence.spawn`` numbers its children, so an appended name
+leaves every earlier stream's seed as it was.
 An expert run has ``envs`` and ``policy``. Evaluations never draw from a run's streams: their
 episodes use fixed env seeds (``evaluate.EVAL_SEED``, ``SELECT_SEED``, ``experts.DEMO_SEED``).
 The names and their order are part of every result: changing them changes results, so bump
@@ -24,7 +27,7 @@ from contextlib import contextmanager
 import numpy as np
 import torch
 
-IMITATION_STREAMS = ("envs", "sa", "ta", "discriminator", "minibatches", "shaping")
+IMITATION_STREAMS = ("envs", "sa", "ta", "discriminator", "minibatches", "shaping", "gate")
 EXPERT_STREAMS = ("envs", "policy")
 
 
