@@ -129,9 +129,9 @@ def test_invalid_configs_fail_before_training():
         parse_method("airl+cca+dann")
     with pytest.raises(ValueError, match="agent_joints=4 must not exceed expert_joints=3"):
         AILConfig(agent_joints=4).validate()
-    with pytest.raises(ValueError, match="steps must be a positive integer, got 0"):
+    with pytest.raises(ValueError, match="steps must be a whole number of env steps from 1 to 10,000,000,000, got 0"):
         AILConfig(steps=0).validate()
-    with pytest.raises(ValueError, match="curve_points must be a positive integer"):
+    with pytest.raises(ValueError, match="curve_points must be a whole number from 1"):
         AILConfig(curve_points=0).validate()
     with pytest.raises(ValueError, match="negatives must be one of sa, ta, sa\\+ta, got 'se'"):
         AILConfig(negatives="se").validate()

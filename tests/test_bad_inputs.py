@@ -63,6 +63,8 @@ CLI_CASES = [
     ("bench ail --method nope", ["--method", "'nope'"]),
     ("bench ail --steps 0", ["--steps", "got 0"]),
     ("bench", ["required", "bench"]),
+    ("check-figures --dir /nonexistent/figures", ["--dir", "does not exist"]),
+    (f"check-figures --dir {FILE}", ["--dir", "is not a folder"]),
     ("nonsense", ["invalid choice", "nonsense"]),
 ]
 
@@ -74,10 +76,7 @@ def test_a_bad_flag_is_named_in_one_line_and_nothing_is_written(args, words, tmp
     monkeypatch.setenv("XDIM_RESULTS", str(results))
     argv = [a.replace(FILE, str(tmp_path / "file")) for a in args.split(" ")]
     argv = ["" if a == "''" else a for a in argv]
-    try:
-        status = cli.main(argv)
-    except SystemExit as exit_:
-        status = exit_.code
+    status = cli.main(argv)
     err = capsys.readouterr().err
     assert status == 2, err
     assert err.count("\n") == 1 and "Traceback" not in err, err

@@ -26,7 +26,8 @@ def test_bench_envs_parses():
 def test_an_unknown_method_is_one_line_naming_the_known_ones(capsys):
     assert main(["imitate", "--method", "gail+magic"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("xdim: error: unknown method 'gail+magic'; known methods: gail+shaping,") and err.count("\n") == 1
+    assert err.startswith("xdim imitate: error: --method: unknown method 'gail+magic'; known methods: gail+shaping,")
+    assert err.count("\n") == 1
 
 
 def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):

@@ -117,6 +117,6 @@ def test_corrupted_checkpoint_is_named(tmp_path):
 def test_config_validation():
     with pytest.raises(ValueError, match="joints must be an integer in 2..6"):
         ExpertConfig(joints=7).validate()
-    with pytest.raises(ValueError, match="total_steps must be a positive integer"):
+    with pytest.raises(ValueError, match="total_steps must be a whole number of env steps"):
         ExpertConfig(joints=2, total_steps=0).validate()
     assert ExpertConfig.from_dict(json.loads(json.dumps(TINY.to_dict()))) == TINY

@@ -144,7 +144,7 @@ def test_sweep_runs_on_any_executor_and_skips_finished_runs(tiny_copy, monkeypat
     assert sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy) == out
     with pytest.raises(ValueError, match="unknown method"):
         sweeps.run_sweep([AILConfig(method="nope")], TINY_BUDGET, tiny_copy)
-    with pytest.raises(ValueError, match="jobs must be a positive integer, got 0"):
+    with pytest.raises(ValueError, match="jobs must be a whole number from 1 to 1024, got 0"):
         sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, jobs=0)
 
 

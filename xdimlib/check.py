@@ -17,7 +17,7 @@ EXPECTED_ROWS = {
     "table5": len(grids.TABLE5_ROWS) * (len(grids.TABLE5_JOINTS) + 1) + 3 * len({m for _, m in grids.TABLE5_JOINTS}),
 }
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
-           "learning_curves_table5.png")
+           "learning_curves_table5.png", "gate_table5.png")
 
 
 def check_figures(directory: str | Path) -> list[str]:

@@ -245,7 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
     im.set_defaults(func=_imitate)
 
     chk = sub.add_parser("check-figures", help="check that every table has all its rows and Fig. 4 is an image")
-    chk.add_argument("--dir", default="figures/quick")
+    chk.add_argument("--dir", type=rule(options.existing_folder, "--dir"), default="figures/quick")
     chk.set_defaults(func=_check_figures)
     return parser
 
@@ -256,6 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from .cache import RunLockedError
         args = build_parser().parse_args(argv)
+    except SystemExit as exit_:  # --help, or a bad flag (its one line already printed)
+        return int(exit_.code or 0)
     except KeyboardInterrupt:
         print("xdim: interrupted before any work started", file=sys.stderr)
         return 130

@@ -14,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from . import options
+from . import __version__, options
 from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn

@@ -54,11 +54,13 @@ TABLE5_ROWS = (
     ("gail+common", {"negatives": "sa+ta"}),
     ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}),
     ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}),
+    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}),
     ("gwil+raw", {}),
 )
 """Table V (beyond the paper): the best paper method of Table I at the default budget (GAIL+StateShaping+MMD
 with the action prior, by both ratios), then TA as the discriminator's negatives, told the common dims
-(``common``) or not told the layout (on-manifold shaping, alone and with DANN between SA and TA), and
+(``common``) or not told the layout (on-manifold shaping, alone, with DANN between SA and TA, and with the
+learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the selection targets of 3 → 2), and
 Gromov-Wasserstein imitation (GWIL), the prior art that needs neither."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 

@@ -121,6 +121,16 @@ def writable_folder(value: object, name: str) -> Path | None:
     return path
 
 
+def existing_folder(value: object, name: str) -> Path:
+    """A folder that exists (to read from)."""
+    if not isinstance(value, (str, os.PathLike)) or not str(value).strip():
+        raise OptionError(f"{name} must be a folder path, got {value!r}")
+    path = Path(value).expanduser()
+    if not path.is_dir():
+        raise OptionError(f"{name}: {path} " + ("is not a folder" if path.exists() else "does not exist"))
+    return path
+
+
 def method(value: object, name: str = "method") -> str:
     from .methods import parse_method
     try:

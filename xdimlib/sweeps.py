@@ -15,10 +15,11 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
+from . import options
 from .ail import AILConfig
+from .budgets import results_dir
 from .evaluate import baselines
 from .experts import DEMO_EPISODES, ExpertConfig
-from .budgets import results_dir
 from .runs import (expert_config, expert_dir, finished_imitation, get_demos, get_expert,
                    imitation_inputs, run_imitation)
 from .storage import read_json
@@ -66,10 +67,7 @@ def execute(phases: list[list[tuple]], jobs: int, executor: Executor | None, des
 
 
 def _jobs(jobs: int | None) -> int:
-    jobs = default_jobs() if jobs is None else jobs
-    if not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-    return jobs
+    return default_jobs() if jobs is None else options.jobs(jobs)
 
 
 def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None = None, jobs: int | None = None,
