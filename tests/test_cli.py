@@ -36,7 +36,10 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
     out = capsys.readouterr().out
     directory = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=3200), TINY_BUDGET, tiny_copy)
     assert f"run: {directory}" in out and "imitation ratio" in out and (directory / "final.json").exists()
-    assert main(argv) == 0 and capsys.readouterr().out == out  # reused from the cache
+    assert "budget 'tiny'" in out and "--steps 3,200" not in out  # 3200 steps are whole rollouts
+    assert main(argv) == 0
+    again = capsys.readouterr().out  # reused from the cache, and said so
+    assert again.startswith(f"run: {directory} (reused from the cache)\n") and again.endswith(out.split("\n", 2)[-1])
     other = argv[:-4] + ["--steps", "6400", "--out", str(tiny_copy), "--no-wait"]
     held = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=6400), TINY_BUDGET, tiny_copy)
     with run_lock(held):

@@ -140,8 +140,7 @@ def print_ppo(rates: dict[str, float]) -> None:
     for name in [k.removeprefix("share collect, ") for k in rates if k.startswith("share collect, ")]:
         ppo = rates[f"PPO training, {name} settings"]
         print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
-              f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}; "
-              f"to Stable-Baselines3 PPO's 2.7k env-steps/s (8 envs, measured once on this machine) {ppo / 2700:.1f}x")
+              f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}")
     print("targets: ≥ 25k env-steps/s end to end; an expert's 1.5M steps within 2 minutes (≥ 12.5k)")
 
 
@@ -181,4 +180,6 @@ def print_ail(rates: dict[str, float], method: str) -> None:
     print(f"{'PPO, one agent':<40}  {rates['ppo']:>10,.0f} env-steps/s")
     print(f"{method + ' (SA + TA + discriminator)':<40}  {rates['ail']:>10,.0f} env-steps/s (both agents' steps)")
     ratio = rates["ail"] / rates["ppo"]
-    print(f"ratio imitation / PPO: {ratio:.2f}  (adversarial overhead {1 - ratio:.0%}; target ≤ 30%)")
+    note = "; above 1 only by noise: run it alone" if ratio > 1 else ""
+    print(f"ratio imitation / PPO per env step: {ratio:.2f}  (the discriminator's cost per env step "
+          f"{max(1 - ratio, 0):.0%}; target ≤ 30%{note})")

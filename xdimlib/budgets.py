@@ -51,11 +51,14 @@ def seeds_for(budget: str, seeds: int | None) -> int:
 
 
 def project_root() -> Path:
-    return Path(__file__).resolve().parent.parent
+    """The source checkout holding the package (notebooks, figures, results beside it); the current folder
+    when the package is installed elsewhere (e.g. into site-packages)."""
+    checkout = Path(__file__).resolve().parent.parent
+    return checkout if (checkout / "pyproject.toml").exists() else Path.cwd()
 
 
 def default_results_dir() -> Path:
-    """``$XDIM_RESULTS`` or ``results/`` beside the notebooks (the repository root)."""
+    """``$XDIM_RESULTS`` or ``results/`` in the project root (beside the notebooks)."""
     return Path(os.environ.get("XDIM_RESULTS", project_root() / "results"))
 
 

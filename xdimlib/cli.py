@@ -64,9 +64,15 @@ def _expert_config(args: argparse.Namespace):
 
 
 def _train_expert(args: argparse.Namespace) -> None:
-    from .runs import get_expert
-    directory, final = get_expert(_expert_config(args), args.results, wait=args.wait)
-    print(f"expert: {directory}")
+    from .runs import expert_dir, get_expert
+    config = _expert_config(args)
+    reused = (expert_dir(config, args.results) / "final.json").exists()
+    if args.steps is not None:
+        print(f"xdim: --steps makes an expert of {args.steps:,} steps, not budget {args.budget!r}'s: imitation runs "
+              "use the budget's experts")
+        _steps_note(args.steps, config.ppo.batch_size)
+    directory, final = get_expert(config, args.results, wait=args.wait)
+    print(f"expert: {directory}" + (" (reused from the cache)" if reused else ""))
     print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
           f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
           f"{final['wall_time_s']:.0f} s")
@@ -134,13 +140,25 @@ def _imitation_config(args: argparse.Namespace):
     return config
 
 
+def _steps_note(asked: int, rollout: int, flag: str = "--steps") -> None:
+    """Say so when training will round ``asked`` steps up to whole rollouts."""
+    done = -(-asked // rollout) * rollout
+    if done != asked:
+        print(f"xdim: {flag} {asked:,} trains {done:,} steps (whole rollouts of {rollout:,})")
+
+
 def _imitate(args: argparse.Namespace) -> None:
-    from .runs import imitation_dir, imitation_inputs, run_imitation
+    from .runs import finished_imitation, imitation_dir, imitation_inputs, run_imitation
     config = _imitation_config(args)
-    results = args.out
+    results = args.results
+    reused = finished_imitation(config, args.budget, results) is not None
+    if not reused:
+        print(f"xdim: experts and demonstrations of budget {args.budget!r} (trained where missing; "
+              f"--budget quick for the smoke budget)")
+        _steps_note(config.steps, config.ppo.batch_size)
     inputs = imitation_inputs(config, args.budget, results, wait=args.wait)
     final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
-    print(f"run: {imitation_dir(config, args.budget, results)}")
+    print(f"run: {imitation_dir(config, args.budget, results)}" + (" (reused from the cache)" if reused else ""))
     print(f"  TA return {final['ta_ret']:.2f} (expert {final['ref_expert']:.2f}, zero-action {final['ref_zero']:.2f}, "
           f"random {final['ref_random']:.2f}); imitation ratio {final['ratio_random']:.1%} (random baseline), "
           f"{final['ratio_zero']:.1%} (zero-action baseline); final distance {final['ta_final_distance']:.3f}, "
@@ -170,8 +188,8 @@ def _add_budget_arg(p: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--budget", type=rule(options.budget, "--budget"), default="default", help=help)
 
 
-def _add_results_arg(p: argparse.ArgumentParser, flag: str) -> None:
-    p.add_argument(flag, type=rule(options.writable_folder, flag), default=None,
+def _add_results_arg(p: argparse.ArgumentParser, *flags: str) -> None:
+    p.add_argument(*flags, dest="results", type=rule(options.writable_folder, "/".join(flags)), default=None,
                    help="results folder (default: $XDIM_RESULTS or results/)")
 
 
@@ -238,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="env steps per agent (default: the budget's)")
     _add_budget_arg(im, "budget preset of the experts (and of --steps if not given)")
     im.add_argument("--seed", type=rule(options.seed, "--seed"), default=0)
-    _add_results_arg(im, "--out")
+    _add_results_arg(im, "--results", "--out")
     im.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                     help="resume an interrupted run from its checkpoint (default: on)")
     _add_wait_arg(im)

@@ -79,10 +79,10 @@ def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes:
     return demos
 
 
-def reference_scores(joints: int, budget: str, results: str | Path | None = None,
-                     wait: bool = True) -> dict[str, float]:
+def reference_scores(joints: int, budget: str, results: str | Path | None = None, wait: bool = True,
+                     progress: bool = False) -> dict[str, float]:
     """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
-    _, final = get_expert(expert_config(joints, 0, budget), results, progress=False, wait=wait)
+    _, final = get_expert(expert_config(joints, 0, budget), results, progress=progress, wait=wait)
     base = baselines(joints)
     return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
             "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
@@ -107,7 +107,7 @@ def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None 
     """Get (training where missing) the source expert's demonstrations and the references of TA's body."""
     demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress,
                                  wait=wait))
-    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results, wait))
+    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results, wait, progress))
 
 
 def imitation_spec(config: AILConfig, budget: str) -> dict:
