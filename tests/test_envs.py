@@ -202,3 +202,36 @@ def test_render_rgb_array():
     env.close()
     assert frame.shape == (96, 96, 3) and frame.dtype == np.uint8
     assert frame.std() > 5  # an image with content, not a blank buffer
+
+
+@pytest.mark.parametrize("bad, kinds", [(np.nan, "nan"), (np.inf, "inf"), (-np.inf, "-inf")])
+def test_single_env_refuses_a_non_finite_action_naming_the_joint(bad, kinds):
+    env = ReacherEnv(3)
+    env.reset(seed=0)
+    before = env.data.qpos.copy()
+    action = np.array([0.5, bad, 0.0])
+    with pytest.raises(ValueError, match=rf"^action contains non-finite values \({kinds}\) at joint 2$"):
+        env.step(action)
+    np.testing.assert_array_equal(env.data.qpos, before)  # refused before MuJoCo stepped
+    _, reward, *_ = env.step(np.array([0.5, -0.2, 0.0]))  # a finite action still steps
+    assert np.isfinite(reward) and not np.array_equal(env.data.qpos, before)
+
+
+def test_batched_env_refuses_non_finite_actions_naming_env_joint_and_count():
+    envs = BatchedReacherEnv(8, 2)
+    envs.reset(seed=0)
+    state = envs.get_state()["state"]
+    actions = np.zeros((8, 2), np.float32)  # float32, as PPO hands them over
+    actions[3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"^action contains non-finite values \(nan\) at env 3, joint 2$"):
+        envs.step(actions)
+    actions[5, 0], actions[6, 1] = np.inf, -np.inf
+    with pytest.raises(ValueError, match=r"^action contains non-finite values \(nan, inf, -inf\) at env 3, "
+                                         r"joint 2 and 2 more entries$"):
+        envs.step(actions)
+    actions[3, 1] = 0.0
+    with pytest.raises(ValueError, match=r"\(inf, -inf\) at env 5, joint 1 and 1 more entries$"):
+        envs.step(actions)
+    np.testing.assert_array_equal(envs.get_state()["state"], state)  # nothing stepped
+    _, rewards, *_ = envs.step(np.full((8, 2), 0.3))
+    assert np.isfinite(rewards).all() and not np.array_equal(envs.get_state()["state"], state)

@@ -39,3 +39,9 @@ def test_policy_actions_are_clipped():
     big = evaluate(lambda obs: np.full((obs.shape[0], 2), 5.0), 2, episodes=5)
     one = evaluate(lambda obs: np.ones((obs.shape[0], 2)), 2, episodes=5)
     assert big == one
+
+
+@pytest.mark.parametrize("bad, kind", [(np.nan, "nan"), (-np.inf, "-inf")])
+def test_a_non_finite_policy_is_refused_not_clipped(bad, kind):
+    with pytest.raises(ValueError, match=rf"non-finite values \({kind}\) at env 0, joint 1 and 9 more entries"):
+        evaluate(lambda obs: np.full((obs.shape[0], 2), bad), 2, episodes=5)

@@ -214,6 +214,33 @@ def reward_terms(distance: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, 
     return -distance, -np.square(action).sum(-1)
 
 
+def nonfinite_action_error(actions: np.ndarray, batched: bool) -> ValueError:
+    """The error for an action holding NaN or ±inf: which of them, the first such entry and how many more.
+
+    Called only once the cheap ``np.isfinite(actions).all()`` has failed. ``actions`` is (K, N) when
+    ``batched``, else (N,). Envs are numbered from 0 (as the info arrays are), joints from 1 (as in
+    StateLayout).
+    """
+    kinds = [name for name, test in (("nan", np.isnan), ("inf", np.isposinf), ("-inf", np.isneginf))
+             if test(actions).any()]
+    where = np.argwhere(~np.isfinite(actions if batched else actions.reshape(1, -1)))
+    env, joint = where[0]
+    at = f"env {env}, joint {joint + 1}" if batched else f"joint {joint + 1}"
+    more = f" and {len(where) - 1} more entries" if len(where) > 1 else ""
+    return ValueError(f"action contains non-finite values ({', '.join(kinds)}) at {at}{more}")
+
+
+def clip_actions(actions: np.ndarray) -> np.ndarray:
+    """A policy's batched actions (K, N) clipped to the action box [-1, 1]; NaN and ±inf are refused first.
+
+    The check runs on what the policy produced: ``np.clip`` keeps NaN (the env would refuse it) but
+    turns ±inf into a valid-looking ±1.
+    """
+    if not np.isfinite(actions).all():
+        raise nonfinite_action_error(actions, batched=True)
+    return np.clip(actions, -1.0, 1.0)
+
+
 def _spaces(num_joints: int) -> tuple[spaces.Box, spaces.Box]:
     dim = StateLayout(num_joints).dim
     obs = spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
@@ -222,7 +249,10 @@ def _spaces(num_joints: int) -> tuple[spaces.Box, spaces.Box]:
 
 
 class ReacherEnv(gym.Env):
-    """One N-joint reacher; registered as ``xdimlib/Reacher-v0`` (50-step episodes, truncation only)."""
+    """One N-joint reacher; registered as ``xdimlib/Reacher-v0`` (50-step episodes, truncation only).
+
+    ``step`` refuses an action holding NaN or ±inf (ValueError naming the joint) before the state changes.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -257,6 +287,8 @@ class ReacherEnv(gym.Env):
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float64)
+        if not np.isfinite(action).all():  # MuJoCo would only warn, and the rewards turn NaN
+            raise nonfinite_action_error(action, batched=False)
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
         self._t += 1
@@ -288,7 +320,8 @@ class BatchedReacherEnv(VectorEnv):
     parallel runs of a sweep do not compete); observations and rewards are computed in numpy. Env i is
     seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s.
     Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``. Env
-    seed s yields the same targets for every number of joints (``TARGET_STREAM``).
+    seed s yields the same targets for every number of joints (``TARGET_STREAM``). ``step`` refuses
+    actions holding NaN or ±inf (ValueError naming the env and joint) before any state changes.
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -363,6 +396,8 @@ class BatchedReacherEnv(VectorEnv):
 
     def step(self, actions):
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, self.num_joints)
+        if not np.isfinite(actions).all():  # one check of the whole batch; the details only on failure
+            raise nonfinite_action_error(actions, batched=True)
         self._ctrl[:] = actions[:, None, :]
         self._rollout.rollout(self._models, self._datas, self._state, self._ctrl, nstep=FRAME_SKIP,
                               control_spec=mujoco.mjtState.mjSTATE_CTRL.value, skip_checks=True,

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv
+from .envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv, clip_actions
 
 EVAL_SEED = 1_000_000
 """First env seed of the held-out evaluation episodes (100 by default)."""
@@ -53,7 +53,7 @@ def evaluate(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES, see
     obs, _ = envs.reset(seed=seed)
     ret, dist, ctrl = np.zeros(episodes), np.zeros(episodes), np.zeros(episodes)
     for _ in range(EPISODE_STEPS):
-        actions = np.clip(np.asarray(policy(obs), dtype=np.float64), -1.0, 1.0)
+        actions = clip_actions(np.asarray(policy(obs), dtype=np.float64))
         obs, reward, _, _, info = envs.step(actions)
         ret += reward
         dist += info["reward_dist"]

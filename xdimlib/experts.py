@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, options
-from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints, clip_actions
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
@@ -175,7 +175,7 @@ def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = DEMO_EPI
     rewards, ends = np.zeros((T, episodes)), np.zeros((T, episodes), bool)
     for t in range(T):
         obs[t] = o
-        actions[t] = np.clip(agent.act(o, deterministic=True), -1.0, 1.0)
+        actions[t] = clip_actions(agent.act(o, deterministic=True))
         o, rewards[t], _, ends[t], info = envs.step(actions[t])
         next_obs[t] = np.where(ends[t][:, None], info["final_obs"], o) if ends[t].any() else o
     swap = lambda a: np.ascontiguousarray(np.swapaxes(a, 0, 1))  # noqa: E731  (T, E) → (E, T)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .envs import BatchedReacherEnv
+from .envs import BatchedReacherEnv, clip_actions
 from .seeds import streams, torch_seeded
 
 
@@ -274,7 +274,7 @@ class PPO:
                 x = ((torch.from_numpy(self._obs) - mean) * inv_std).clamp_(-10.0, 10.0)
                 actions[t] = (self.agent.actor(x) + std * noise[t]).numpy()
                 obs[t], episode[t] = self._obs, self._episode
-                o, r, term, trunc, info = envs.step(np.clip(actions[t], -1.0, 1.0))
+                o, r, term, trunc, info = envs.step(clip_actions(actions[t]))
                 rewards[t], ctrl[t], dist[t], terminated[t] = r, info["reward_ctrl"], info["distance"], term
                 end = term | trunc
                 ends[t] = end

@@ -1,7 +1,8 @@
 """Safe files: JSON metadata, torch checkpoints and ``.npz`` arrays that never execute code on load.
 
 Every loader names the file in its error. Writes are atomic (a temporary file, then a rename),
-so an interrupted run never leaves a half-written checkpoint behind.
+so an interrupted run never leaves a half-written checkpoint behind; only a metrics row is appended
+in place, and a partial last row is dropped on resume (``MetricsCSV``).
 """
 
 from __future__ import annotations
@@ -132,7 +133,8 @@ class MetricsCSV:
     On resume (``resume_step``: the checkpoint's step) the rows up to that step are kept: a partial
     last row (what a crash mid-append leaves) is dropped and reported, rows past the checkpoint are
     dropped, and a file that does not reach the checkpoint or is damaged elsewhere raises
-    CorruptFileError. Without ``resume_step`` the file starts afresh.
+    CorruptFileError. The kept rows are rewritten atomically, so a crash during the rewrite leaves the
+    file as it was. Without ``resume_step`` the file starts afresh.
     """
 
     def __init__(self, path: str | Path, resume_step: int | None = None):
@@ -152,10 +154,13 @@ class MetricsCSV:
             raise CorruptFileError(f"metrics file {self.path} ends at step {last:g}, but the checkpoint is at step "
                                    f"{resume_step}")
         self._fields = header
-        with open(self.path, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            w.writerows(rows)
+
+        def write(p: Path) -> None:
+            with open(p, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(header)
+                w.writerows(rows)
+        _atomic(self.path, write)  # in place, a crash mid-rewrite would leave rows short of the checkpoint
 
     def append(self, row: dict[str, float]) -> None:
         new = self._fields is None
