@@ -22,15 +22,17 @@ class Budget:
     airl_steps: int
     """Imitation env steps per agent for AIRL methods."""
     seeds: int
-    """Seeds per table row."""
+    """Seeds per row of the paper's tables."""
+    seeds_beyond: int
+    """Seeds per row of Table V (beyond the paper; its targets are judged over ≥ 5 seeds)."""
 
 
 BUDGETS = {
-    "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1),
+    "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1, 1),
     "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
-                      1_000_000, 1_000_000, 3),
+                      1_000_000, 1_000_000, 3, 5),
     "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
-                    70_000_000, 120_000_000, 3),
+                    70_000_000, 120_000_000, 3, 3),
 }
 """quick: a smoke test of the whole pipeline; default: where the learning curves have flattened on a
 2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps."""
@@ -42,9 +44,10 @@ def get_budget(name: str) -> Budget:
     return BUDGETS[name]
 
 
-def seeds_for(budget: str, seeds: int | None) -> int:
-    """The notebook's seed count, or the budget's default."""
-    n = get_budget(budget).seeds if seeds is None else seeds
+def seeds_for(budget: str, seeds: int | None, beyond: bool = False) -> int:
+    """The notebook's seed count, or the budget's default (for Table V's rows with ``beyond``)."""
+    b = get_budget(budget)
+    n = (b.seeds_beyond if beyond else b.seeds) if seeds is None else seeds
     if not isinstance(n, int) or n < 1:
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
     return n

@@ -14,7 +14,8 @@ EXPECTED_ROWS = {
     "table2": len(grids.TABLE2_SLOTS) + 3,
     "table3": len(grids.TABLE3_VALUES) + 3,
     "table4": 2 * len(grids.TABLE4_JOINTS) + 3 * len({m for _, m in grids.TABLE4_JOINTS}),  # paper's method + best
-    "table5": len(grids.TABLE5_ROWS) * (len(grids.TABLE5_JOINTS) + 1) + 3 * len({m for _, m in grids.TABLE5_JOINTS}),
+    "table5": 2 * len(grids.table5_rows_on(3, 2)) + sum(len(grids.table5_rows_on(L, M)) for L, M in grids.TABLE5_JOINTS[1:])
+    + 3 * len({m for _, m in grids.TABLE5_JOINTS}),  # 3 → 2 with and without the prior, the pairs with it
 }
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
            "learning_curves_table5.png", "gate_table5.png")

@@ -49,25 +49,32 @@ def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> lis
 
 
 TABLE5_ROWS = (
-    ("gail+shaping+mmd", {}),
-    ("gail+common", {"negatives": "ta"}),
-    ("gail+common", {"negatives": "sa+ta"}),
-    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}),
-    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}),
-    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}),
-    ("gwil+raw", {}),
+    ("gail+shaping+mmd", {}, True),
+    ("gail+common", {"negatives": "ta"}, True),
+    ("gail+common", {"negatives": "sa+ta"}, False),
+    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}, False),
+    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}, False),
+    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gwil+raw", {}, True),
 )
-"""Table V (beyond the paper): the best paper method of Table I at the default budget (GAIL+StateShaping+MMD
-with the action prior, by both ratios), then TA as the discriminator's negatives, told the common dims
-(``common``) or not told the layout (on-manifold shaping, alone, with DANN between SA and TA, and with the
-learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the selection targets of 3 → 2), and
-Gromov-Wasserstein imitation (GWIL), the prior art that needs neither."""
+"""Table V (beyond the paper), as (method, settings, on every pair): the best paper method of Table I at the
+default budget (GAIL+StateShaping+MMD with the action prior, by both ratios), then TA as the discriminator's
+negatives, told the common dims (``common``) or not told the layout (on-manifold shaping, alone, with DANN
+between SA and TA, and with the learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the
+selection targets of 3 → 2), and Gromov-Wasserstein imitation (GWIL), the prior art that needs neither.
+Every row runs on 3 → 2; the paper's best, the best told the common dims, the learned gate and GWIL on every
+Table IV pair too."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 
 
+def table5_rows_on(L: int, M: int) -> list[tuple[str, dict]]:
+    """Table V's rows on an L → M pair: (method, settings)."""
+    return [(m, f) for m, f, every_pair in TABLE5_ROWS if every_pair or (L, M) == (3, 2)]
+
+
 def table5_configs(budget: str, seeds: int, action_prior: float = 1.0, without_prior: tuple = ((3, 2),)) -> list[AILConfig]:
-    """Every Table V row on every pair with the action prior, and on ``without_prior`` pairs without it;
-    the same hyperparameters (the defaults of every table) for every row."""
+    """Table V's rows (``table5_rows_on``) on every pair with the action prior, and on ``without_prior`` pairs without
+    it; the same hyperparameters (the defaults of every table) for every row."""
     cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
     return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
-            for L, M, c in cells for m, fields in TABLE5_ROWS for s in range(seeds)]
+            for L, M, c in cells for m, fields in table5_rows_on(L, M) for s in range(seeds)]
