@@ -300,18 +300,22 @@ def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
 
 
 def test_a_closed_gate_carries_no_information(rng):
-    """With a dim's gate shut, f_η's input there is the same noise whatever the state holds."""
+    """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
+    gate passes its dim whole."""
     disc = Discriminator(AILConfig(method="gail+gate"), rng.normal(size=(50, 15)).astype(np.float32))
     ex = disc.extractor
     with torch.no_grad():
-        ex.gate[0] = -1e4
+        ex.gate[0] = -1.0  # shut (σ < 0.5); the others open
     x = torch.zeros(4, 15)
-    noise = ex.noise.get_state()
-    a = ex.gated(ex.norm(x), torch.sigmoid(ex.gate))
-    ex.noise.set_state(noise)
-    b = ex.gated(ex.norm(x + torch.eye(15)[0] * 100), torch.sigmoid(ex.gate))
-    torch.testing.assert_close(a[:, 0], b[:, 0])
-    assert not torch.allclose(a[:, 1:], ex.norm(x)[:, 1:] * torch.sigmoid(ex.gate[1:]))  # open gates: noisy too
+
+    def features(x: torch.Tensor, seed_state: torch.Tensor) -> torch.Tensor:
+        ex.noise.set_state(seed_state)
+        return ex.features(x, "ta")
+
+    state = ex.noise.get_state()
+    torch.testing.assert_close(features(x, state), features(x + torch.eye(15)[0] * 100, state))
+    assert not torch.allclose(features(x, state), features(x + torch.eye(15)[1], state))
+    torch.testing.assert_close(ex.mask(), torch.tensor([0.0] + [1.0] * 14))
 
 
 def test_method_constants_are_part_of_the_run_identity(monkeypatch):

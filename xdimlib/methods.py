@@ -289,13 +289,16 @@ class PerDimClassifier(nn.Module):
 
 
 class Gate(Shaping):
-    """Beyond the paper: state shaping with a learned gate on every dim, not told the layout. Each
-    standardised dim x_d reaches f_η as g_d·x_d + (1 − g_d)·ε (ε ~ N(0, 1) drawn afresh per sample,
-    g = σ(w)), so a closed gate carries no information. Per dim, a classifier learns SA's from TA's
-    gated next states by that dim alone; each gate is trained to defeat its dim's classifier (gradient
-    reversal) while paying ``KEEP_PRICE`` for closing: it keeps the dims on which the two bodies look
-    alike and closes the ones that tell them apart (the inserted joint, the joints the bodies move
-    differently). The discriminator's loss trains f_η and the head only; ``fit`` reports ``gate[dim]``."""
+    """Beyond the paper: state shaping with a learned gate on every dim, not told the layout.
+
+    A gate g_d = σ(w_d) per standardised dim x_d. Per dim, a classifier learns SA's from TA's next
+    states by that dim alone, seen through the gate as g_d·x_d + (1 − g_d)·ε (ε ~ N(0, 1) drawn afresh
+    per sample, so a closed gate carries no information); each gate is trained to defeat its dim's
+    classifier (gradient reversal) while paying ``KEEP_PRICE`` for closing. It keeps the dims on which
+    the two bodies look alike and closes the ones that tell them apart (the inserted joint, the joints
+    the bodies move differently). f_η gets a dim whole where its gate is open (g_d > 0.5) and only
+    noise where it is shut (:meth:`mask`). The discriminator's loss trains f_η and the head only;
+    ``fit`` reports ``gate[dim]``."""
 
     name, label, paper, needs_sa = "gate", "{head}+StateShaping+learned gate", False, True
     SETTINGS = ("KEEP_PRICE", "GATE_INIT", "GATE_LR")
