@@ -120,6 +120,8 @@ class AILConfig:
         options.action_prior(self.action_prior)
         if method.extractor.paired and self.ppo.num_envs < 2:
             raise ValueError(f"{method.extractor.name} needs time-aligned SA/TA pairs: ppo.num_envs must be ≥ 2")
+        if not method.head.adversarial and self.negatives != "sa":
+            raise ValueError(f"negatives means nothing for {self.method}: it has no discriminator (leave it 'sa')")
         if not method.head.adversarial and self.ppo.num_steps != EPISODE_STEPS:
             raise ValueError(f"{method.head.name} rewards whole episodes: ppo.num_steps must be {EPISODE_STEPS}, "
                              f"got {self.ppo.num_steps}")
