@@ -135,6 +135,8 @@ def test_invalid_configs_fail_before_training():
         AILConfig(curve_points=0).validate()
     with pytest.raises(ValueError, match="negatives must be one of sa, ta, sa\\+ta, got 'se'"):
         AILConfig(negatives="se").validate()
+    with pytest.raises(ValueError, match="negatives means nothing for gwil\\+raw"):
+        AILConfig(method="gwil+raw", negatives="ta").validate()
     with pytest.raises(ValueError, match="attention needs a shared extractor"):
         AILConfig(method="airl+cca", attention=True).validate()
     with pytest.raises(ValueError, match="needs time-aligned SA/TA pairs"):
