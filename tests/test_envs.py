@@ -104,13 +104,15 @@ def test_reward_is_gymnasium_reachers():
     assert not terminated and not truncated
 
 
-def test_truncation_after_50_steps_never_termination():
-    env = ReacherEnv(2)
+@pytest.mark.parametrize("limit", [None, 100])
+def test_gym_make_truncates_after_50_steps_or_the_limit_asked_never_terminates(limit):
+    env = gym.make("xdimlib/Reacher-v0", num_joints=2, **({} if limit is None else {"max_episode_steps": limit}))
     env.reset(seed=0)
-    for t in range(1, EPISODE_STEPS + 1):
+    last = limit or EPISODE_STEPS
+    for t in range(1, last + 1):
         _, _, terminated, truncated, _ = env.step(np.ones(2))
         assert not terminated
-        assert truncated == (t == EPISODE_STEPS)
+        assert truncated == (t == last)
 
 
 def test_reset_is_deterministic_and_targets_in_disk():
@@ -145,16 +147,20 @@ def test_same_seed_same_targets_for_every_body():
 
 def test_make_vec_gives_batched_env():
     envs = gym.make_vec("xdimlib/Reacher-v0", num_envs=8, vectorization_mode="vector_entry_point", num_joints=3)
-    assert isinstance(envs, BatchedReacherEnv)
+    assert isinstance(envs, BatchedReacherEnv) and envs.max_episode_steps == EPISODE_STEPS
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (8, 15)
+    short = gym.make_vec("xdimlib/Reacher-v0", num_envs=2, vectorization_mode="vector_entry_point", num_joints=2,
+                         max_episode_steps=3)
+    short.reset(seed=0)
+    assert [bool(short.step(np.zeros((2, 2)))[3].all()) for _ in range(3)] == [False, False, True]
 
 
 @pytest.mark.parametrize("num_threads", [1, 2])
 def test_batched_env_equals_single_envs(rng, num_threads):
     k, n = 5, 3
     envs = BatchedReacherEnv(k, n, num_threads=num_threads)
-    singles = [ReacherEnv(n) for _ in range(k)]
+    singles = [gym.make("xdimlib/Reacher-v0", num_joints=n) for _ in range(k)]
     obs, _ = envs.reset(seed=100)
     np.testing.assert_array_equal(obs, np.stack([s.reset(seed=100 + i)[0] for i, s in enumerate(singles)]))
     for t in range(2 * EPISODE_STEPS + 10):

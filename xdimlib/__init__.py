@@ -21,6 +21,6 @@ if "xdimlib/Reacher-v0" not in gym.registry:
         id="xdimlib/Reacher-v0",
         entry_point="xdimlib.envs:ReacherEnv",
         vector_entry_point="xdimlib.envs:BatchedReacherEnv",
-        max_episode_steps=None,
+        max_episode_steps=50,  # envs.EPISODE_STEPS, as gymnasium's Reacher-v5 (the batched env truncates itself)
         disable_env_checker=True,
     )

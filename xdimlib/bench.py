@@ -73,7 +73,7 @@ def bench_envs(num_envs: int = 64, num_joints: int = 2, steps: int = 20 * EPISOD
         "gymnasium Reacher-v5": single_env_rate(gym.make("Reacher-v5"), steps * 10),
         f"gymnasium Reacher-v5 SyncVectorEnv({num_envs})": vector_env_rate(
             gym.make_vec("Reacher-v5", num_envs=num_envs, vectorization_mode="sync"), steps),
-        "xdimlib Reacher-v0": single_env_rate(ReacherEnv(num_joints), steps * 10),
+        "xdimlib Reacher-v0": single_env_rate(gym.make("xdimlib/Reacher-v0", num_joints=num_joints), steps * 10),
         f"xdimlib BatchedReacherEnv({num_envs})": vector_env_rate(BatchedReacherEnv(num_envs, num_joints), steps),
         f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)": vector_env_rate(
             BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps),

@@ -249,7 +249,9 @@ def _spaces(num_joints: int) -> tuple[spaces.Box, spaces.Box]:
 
 
 class ReacherEnv(gym.Env):
-    """One N-joint reacher; registered as ``xdimlib/Reacher-v0`` (50-step episodes, truncation only).
+    """One N-joint reacher; registered as ``xdimlib/Reacher-v0``. As gymnasium's Reacher-v5, it never
+    terminates and ends its episodes through gymnasium's TimeLimit: ``gym.make`` truncates at 50 steps
+    (``EPISODE_STEPS``; ``max_episode_steps=N`` sets another limit), a bare ``ReacherEnv`` never.
 
     ``step`` refuses an action holding NaN or ±inf (ValueError naming the joint) before the state changes.
     """
@@ -268,7 +270,6 @@ class ReacherEnv(gym.Env):
         self._size = (width, height)
         self._renderer: mujoco.Renderer | None = None
         self._targets: np.random.Generator | None = None
-        self._t = 0
 
     def _obs(self) -> tuple[np.ndarray, float]:
         obs, dist = observe(self.data.qpos, self.data.qvel, self.num_joints)
@@ -281,7 +282,6 @@ class ReacherEnv(gym.Env):
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:], self.data.qvel[:] = sample_initial_state(self.np_random, self._targets, self.num_joints)
         mujoco.mj_forward(self.model, self.data)
-        self._t = 0
         obs, dist = self._obs()
         return obs, {"distance": dist}
 
@@ -291,11 +291,10 @@ class ReacherEnv(gym.Env):
             raise nonfinite_action_error(action, batched=False)
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
-        self._t += 1
         obs, dist = self._obs()
         r_dist, r_ctrl = reward_terms(np.float64(dist), action)
         info = {"reward_dist": float(r_dist), "reward_ctrl": float(r_ctrl), "distance": dist}
-        return obs, float(r_dist + r_ctrl), False, self._t >= EPISODE_STEPS, info
+        return obs, float(r_dist + r_ctrl), False, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -319,7 +318,8 @@ class BatchedReacherEnv(VectorEnv):
     ``mujoco.rollout`` call per step (``num_threads`` physics threads; 1 by default so that
     parallel runs of a sweep do not compete); observations and rewards are computed in numpy. Env i is
     seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s.
-    Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``. Env
+    Episodes are truncated after ``max_episode_steps`` (50, as ``gym.make_vec`` passes the registered
+    limit). Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``. Env
     seed s yields the same targets for every number of joints (``TARGET_STREAM``). ``step`` refuses
     actions holding NaN or ±inf (ValueError naming the env and joint) before any state changes.
     """
@@ -327,9 +327,12 @@ class BatchedReacherEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs: int = 64, num_joints: int = 2, num_threads: int = 1,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        self.max_episode_steps = int(max_episode_steps)
         if render_mode is not None:
             raise ValueError("BatchedReacherEnv does not render; use ReacherEnv(render_mode='rgb_array')")
         self.num_envs = int(num_envs)
@@ -406,7 +409,7 @@ class BatchedReacherEnv(VectorEnv):
         self._t += 1
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         r_dist, r_ctrl = reward_terms(dist, actions)
-        truncated = self._t >= EPISODE_STEPS
+        truncated = self._t >= self.max_episode_steps
         info: dict[str, Any] = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
         if truncated.any():
             info["final_obs"], info["_final_obs"] = obs.copy(), truncated.copy()
