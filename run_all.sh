@@ -2,7 +2,9 @@
 # xdimlib's one entry point. Sets up .venv from requirements.lock on first use, then:
 #   ./run_all.sh --test                     the test suite (what CI runs)
 #   ./run_all.sh --quick|--default|--paper  the notebook pipeline at that budget [--jobs N] [--only NAME]
-#   ./run_all.sh --lab                      JupyterLab on notebooks/ with the project kernel
+#   ./run_all.sh --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]
+#                                           JupyterLab on notebooks/ with the project kernel, on 127.0.0.1:8888
+#                                           unless told otherwise (--allow-root only as root; the URL printed)
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$PWD
@@ -24,7 +26,18 @@ setup() {
   "$PY" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e . 2>&1 \
     | { grep -v "^WARNING: Location\|^ *\(Building\|Installing\|Preparing\)" || true; } >/dev/null
   "$PY" -m ipykernel install --sys-prefix --name "$KERNEL" --display-name "xdimlib (.venv)" >/dev/null
+  install_git_filter
   echo "$want" > "$stamp"
+}
+
+# nbstripout as this repository's git filter: .git/config only; the attributes (which files) are the committed
+# .gitattributes, which nbstripout leaves as it is. Nothing outside this repository is touched.
+install_git_filter() {
+  local top
+  top=$(git rev-parse --show-toplevel 2>/dev/null) || return 0  # not a git checkout (an unpacked archive)
+  [[ $top == "$(pwd -P)" ]] || return 0  # inside another project's repository: leave its config alone
+  "$VENV/bin/nbstripout" --install --attributes .gitattributes \
+    || echo "run_all.sh: could not install the nbstripout git filter: outputs in notebooks/ are not stripped on commit" >&2
 }
 
 run_tests() {
@@ -80,9 +93,36 @@ run_pipeline() {
   echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in $ROOT/results"
 }
 
+run_lab() {
+  local port=8888 ip=127.0.0.1 dir=notebooks
+  while [[ $# -gt 0 ]]; do
+    case $1 in
+      --port) [[ $# -ge 2 ]] || die "--port needs a number"; port=$2; shift 2 ;;
+      --ip) [[ $# -ge 2 ]] || die "--ip needs an address"; ip=$2; shift 2 ;;
+      --notebook-dir) [[ $# -ge 2 ]] || die "--notebook-dir needs a folder"; dir=$2; shift 2 ;;
+      --) shift; break ;;  # the rest goes to jupyter lab as it is
+      *) die "unknown option for --lab: $1 (jupyter's own options go after --)" ;;
+    esac
+  done
+  [[ $port =~ ^[0-9]{1,5}$ ]] && ((10#$port >= 1 && 10#$port <= 65535)) \
+    || die "--port must be a whole number from 1 to 65,535, got '$port'"
+  port=$((10#$port))
+  [[ -n $ip && $ip != *[[:space:]/]* ]] || die "--ip must be an address or host name such as 127.0.0.1 or 0.0.0.0, got '$ip'"
+  [[ -d $dir ]] || die "--notebook-dir must be an existing folder, got '$dir'"
+  setup
+  local args=(--no-browser --notebook-dir="$dir" --ip="$ip" --port="$port" --ServerApp.port_retries=0)
+  if [[ $(id -u) == 0 ]]; then args+=(--allow-root); fi  # jupyter refuses to start as root without it
+  local host=$ip
+  if [[ $ip == 0.0.0.0 || $ip == :: ]]; then host="<this machine's address>"
+  elif [[ $ip == *:* ]]; then host="[$ip]"; fi  # an IPv6 address
+  echo "run_all.sh: JupyterLab on http://$host:$port/lab with the kernel 'xdimlib (.venv)': open the URL with" \
+    "the token that jupyter prints below (--port N, --ip ADDR to change; Ctrl-C stops it)"
+  exec "$VENV/bin/jupyter" lab "${args[@]}" "$@"
+}
+
 case ${1:-} in
   --test) shift; run_tests "$@" ;;
   --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "$@" ;;
-  --lab) setup; exec "$VENV/bin/jupyter" lab --notebook-dir=notebooks ;;
-  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--only NAME] | --lab" ;;
+  --lab) shift; run_lab "$@" ;;
+  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--only NAME] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
 esac

@@ -26,7 +26,7 @@ TINY_BUDGET = "tiny"
 def register_tiny_budget() -> None:
     """A budget of 6400-step experts and 800-step imitation runs (also called in test subprocesses)."""
     from xdimlib import budgets
-    budgets.BUDGETS[TINY_BUDGET] = budgets.Budget(TINY_BUDGET, {n: 6400 for n in range(2, 7)}, 800, 800, 1)
+    budgets.BUDGETS[TINY_BUDGET] = budgets.Budget(TINY_BUDGET, {n: 6400 for n in range(2, 7)}, 800, 800, 1, 1)
 
 
 @pytest.fixture(scope="session")

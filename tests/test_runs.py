@@ -157,3 +157,10 @@ def test_ta_negatives_train_no_source_agent(tiny_copy):
 def test_gwil_runs_end_to_end(tiny_copy):
     final = imitate(small("gwil+raw", steps=800, action_prior=1.0), tiny_copy)
     assert final["method"] == "gwil+raw" and final["env_steps"] == 800 and np.isfinite(final["ta_ret"])
+
+
+def test_an_undefined_ratio_is_nan_with_a_line_on_stderr_unless_a_sweep_asks_not(capsys):
+    assert runs.safe_ratio(-10.0, -4.0, -44.0) == pytest.approx(34 / 40) and capsys.readouterr().err == ""
+    assert np.isnan(runs.safe_ratio(-10.0, -13.0, -12.0))  # the expert does not beat the zero-action policy
+    assert "ratio undefined (NaN)" in capsys.readouterr().err
+    assert np.isnan(runs.safe_ratio(-10.0, -13.0, -12.0, warn=False)) and capsys.readouterr().err == ""

@@ -72,3 +72,19 @@ def test_table5_labels_every_beyond_the_paper_setting():
         "GAIL+StateShaping (beyond paper), ta negatives, on-manifold shaping, 3 → 2 joints",
         "GWIL [Fickinger+] (beyond paper), 3 → 2 joints"]
     assert [r["negatives"] for r in rows] == ["sa", "ta", "—"]  # GWIL has no discriminator
+
+
+def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):
+    # a weak (quick-budget) expert that does not beat the zero-action policy: eq. (15) against it is undefined
+    refs = {**REFS, "expert": -13.0}
+    runs = _runs().assign(ratio_zero=float("nan"))
+    md = tables.render(tables.table1_rows(runs, refs), tables.table1_paper, "Table I", "01_table1_methods", "quick",
+                       tmp_path, "table1")
+    csv = tables.read_table_csv(tmp_path / "table1.csv")
+    assert csv["ratio_zero_mean"].isna().all() and csv["ratio_random_mean"].notna().all()
+    assert "— in Ratio (zero-action) %: undefined, since eq. (15) needs the expert to beat that baseline" in md
+    assert "Ratio (random) %: undefined" not in md
+    assert capsys.readouterr().err == ""  # the table says it; nothing on stderr (a notebook's red block)
+    well = tables.render(tables.table1_rows(_runs(), REFS), tables.table1_paper, "Table I", "01_table1_methods",
+                         "quick", tmp_path, "table1")
+    assert "undefined" not in well

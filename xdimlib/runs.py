@@ -125,12 +125,14 @@ def imitation_dir(config: AILConfig, budget: str, results: str | Path | None = N
     return run_dir(results_dir(results), "imitation", name, imitation_spec(config, budget))
 
 
-def safe_ratio(r_method: float, r_expert: float, r_baseline: float) -> float:
-    """Eq. (15), or NaN (with a warning) where the expert does not beat the baseline (e.g. quick-budget experts)."""
+def safe_ratio(r_method: float, r_expert: float, r_baseline: float, warn: bool = True) -> float:
+    """Eq. (15), or NaN where the expert does not beat the baseline (e.g. quick-budget experts), then with a line
+    on stderr unless ``warn`` is False (sweeps: their tables mark each undefined ratio and say why)."""
     try:
         return imitation_ratio(r_method, r_expert, r_baseline)
     except ValueError as err:
-        print(f"xdimlib: {err}: ratio undefined (NaN)", file=sys.stderr)
+        if warn:
+            print(f"xdimlib: {err}: ratio undefined (NaN)", file=sys.stderr)
         return float("nan")
 
 
@@ -143,8 +145,12 @@ def _demos_match(sha256: str):
 
 
 def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Path | None = None,
-                  progress: bool = True, wait: bool = True, resume: bool = True) -> dict:
-    """Train (or resume, or reuse) one imitation run on resolved inputs; returns its final.json content."""
+                  progress: bool = True, wait: bool = True, resume: bool = True,
+                  warn_undefined_ratio: bool = True) -> dict:
+    """Train (or resume, or reuse) one imitation run on resolved inputs; returns its final.json content.
+
+    ``warn_undefined_ratio``: say on stderr when a ratio is NaN because the expert does not beat that baseline
+    (sweeps pass False: the tables they feed mark those ratios and say why, fresh or cached alike)."""
     config.validate()
     directory = imitation_dir(config, inputs.budget, results)
     refs, demos = inputs.refs, inputs.demos
@@ -155,8 +161,8 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
         return ({**{k: c[k] for k in ("method", "expert_joints", "agent_joints", "insert_slot", "insert_value",
                                       "attention", "action_prior", "negatives", "seed")},
                  "budget": inputs.budget, **scores,
-                 "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"]),
-                 "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"]),
+                 "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"], warn_undefined_ratio),
+                 "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"], warn_undefined_ratio),
                  **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, artefacts)
 
     def run(directory: Path) -> dict:

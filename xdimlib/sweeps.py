@@ -38,7 +38,9 @@ def _expert_job(config: ExpertConfig, results: str) -> None:
 
 
 def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
-    return run_imitation(config, imitation_inputs(config, budget, results, progress=False), results, progress=False)
+    # no stderr line for an undefined ratio (a weak quick-budget expert): the sweep's tables mark it and say why
+    return run_imitation(config, imitation_inputs(config, budget, results, progress=False), results, progress=False,
+                         warn_undefined_ratio=False)
 
 
 def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:

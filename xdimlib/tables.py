@@ -15,6 +15,7 @@ import pandas as pd
 
 from . import __version__
 from .methods import adversarial, method_label
+from .runs import safe_ratio
 
 # Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
 _T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
@@ -82,14 +83,17 @@ def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
         ret = refs[name]
         out.append({"label": f"{label}, {joints} joints", "action_prior": "—", "negatives": "—", "seeds": 1,
                     "return_mean": ret, "return_ci95": float("nan"),
-                    "ratio_random_mean": (ret - refs["random"]) / (refs["expert"] - refs["random"]),
+                    "ratio_random_mean": safe_ratio(ret, refs["expert"], refs["random"], warn=False),
                     "ratio_random_ci95": float("nan"),
-                    "ratio_zero_mean": (ret - refs["zero"]) / (refs["expert"] - refs["zero"]),
+                    "ratio_zero_mean": safe_ratio(ret, refs["expert"], refs["zero"], warn=False),
                     "ratio_zero_ci95": float("nan"),
                     "final_distance_mean": refs[f"{name}_final_distance"], "final_distance_ci95": float("nan"),
                     "success_mean": float("nan"), "success_ci95": float("nan"),
                     "paper_key": ("baseline", name) if joints == 2 else None})  # the paper's rows are 2-joint
     return out
+
+
+RATIO_COLUMNS = {"ratio_random": "Ratio (random) %", "ratio_zero": "Ratio (zero-action) %"}
 
 
 def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float | None]], title: str,
@@ -105,9 +109,9 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
             "Method": r["label"], "Action prior c": r["action_prior"], "Negatives": r["negatives"],
             "Seeds": r["seeds"],
             "Return": _fmt(r["return_mean"], r["return_ci95"]), "Paper return": _paper(p_ret),
-            "Ratio (random) %": _fmt(r["ratio_random_mean"], r["ratio_random_ci95"], 100, 1),
+            RATIO_COLUMNS["ratio_random"]: _fmt(r["ratio_random_mean"], r["ratio_random_ci95"], 100, 1),
             "Paper ratio %": _paper(p_ratio, 1),
-            "Ratio (zero-action) %": _fmt(r["ratio_zero_mean"], r["ratio_zero_ci95"], 100, 1),
+            RATIO_COLUMNS["ratio_zero"]: _fmt(r["ratio_zero_mean"], r["ratio_zero_ci95"], 100, 1),
             "Final distance": _fmt(r["final_distance_mean"], r["final_distance_ci95"], 1, 3),
             "Success %": _fmt(r["success_mean"], r["success_ci95"], 100, 0),
         })
@@ -120,6 +124,11 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
               "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper); "
               "negatives: the discriminator's negatives, sa = the source agent (the paper), ta = the target "
               "agent's own transitions (beyond the paper)."]
+    undefined = [c for c in ("ratio_random", "ratio_zero") if any(not math.isfinite(r[f"{c}_mean"]) for r in rows)]
+    if undefined:
+        lines += ["", "— in " + " and ".join(RATIO_COLUMNS[c] for c in undefined) + ": undefined, since eq. (15) "
+                  "needs the expert to beat that baseline (R_expert > R_baseline) and this body's expert does not "
+                  "(compare the expert and baseline rows; expected for the quick budget's weak experts)."]
     text = "\n".join(lines) + "\n"
     (out_dir / f"{name}.md").write_text(text)
     csv = pd.DataFrame([{k: v for k, v in r.items() if k != "paper_key"} | dict(zip(("paper_return", "paper_ratio"),
