@@ -33,8 +33,8 @@ def rule(check: Callable, flag: str) -> Callable[[str], object]:
 
 
 def _flag_names(message: str, fields: dict[str, str]) -> str:
-    """A config's message with its field names (where a message names one: 'field=…', 'field must …', 'field needs …') written as
-    the flags that set them."""
+    """A config's message with its field names written as the flags that set them (where the message names a
+    field: 'field=…', 'field must …', 'field needs …')."""
     for field, flag in fields.items():
         message = re.sub(rf"(?<![\w-]){field}(?==| must| needs)", flag, message)
     return message
