@@ -1,0 +1,78 @@
+"""Videos of learned policies and the paper's Fig. 1 (the source expert beside the target agent), from stored
+runs only: an expert's ``best.pt``, an imitation run's ``final.pt``.
+
+Frames come from ``ReacherEnv(render_mode="rgb_array")`` (set ``MUJOCO_GL=egl`` on a headless machine);
+MP4 files are written by imageio's ffmpeg plugin (``imageio-ffmpeg`` ships its own ffmpeg binary).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .envs import EPISODE_STEPS, ReacherEnv, StateLayout, clip_actions
+from .ppo import Agent, PPOConfig, policy_fn
+from .storage import CorruptFileError, load_checkpoint, read_json
+
+FPS = 25
+"""Frames per second of the videos (the env steps at 50 per simulated second: half speed)."""
+
+
+def load_imitation_policy(run: str | Path) -> tuple[Agent, dict]:
+    """TA's final policy of an imitation run folder, and the run's config (config.json's ``ail``)."""
+    run = Path(run)
+    config = read_json(run / "config.json")["ail"]
+    state = load_checkpoint(run / "final.pt")
+    joints = int(config["agent_joints"])
+    agent = Agent(StateLayout(joints).dim, joints, PPOConfig(**config["ppo"]).hidden)
+    try:
+        agent.load_state_dict(state["trainer"]["ta"]["agent"])
+    except (KeyError, RuntimeError) as err:
+        raise CorruptFileError(f"{run / 'final.pt'} does not hold TA's policy: {err}") from None
+    return agent, config
+
+
+def episode_frames(policy: Callable[[np.ndarray], np.ndarray], joints: int, seed: int, size: int = 240) -> np.ndarray:
+    """(T + 1, size, size, 3) frames of one deterministic episode on env seed ``seed`` (the same target for
+    every body: ``envs.TARGET_STREAM``)."""
+    env = ReacherEnv(joints, render_mode="rgb_array", width=size, height=size)
+    try:
+        obs, _ = env.reset(seed=seed)
+        frames = [env.render()]
+        for _ in range(EPISODE_STEPS):
+            obs, *_ = env.step(clip_actions(np.asarray(policy(obs[None]), dtype=np.float64))[0])
+            frames.append(env.render())
+        return np.stack(frames)
+    finally:
+        env.close()
+
+
+def write_video(frames: np.ndarray, path: str | Path, fps: int = FPS) -> Path:
+    """Frames (T, H, W, 3) as an H.264 MP4."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimwrite(path, list(frames), fps=fps, codec="libx264", macro_block_size=8)
+    return path
+
+
+def fig1(expert: Agent, ta: Agent, expert_joints: int, agent_joints: int, out_dir: str | Path, caption: str,
+         seed: int = 0, times: tuple[int, ...] = (0, 5, 10, 20, 50)) -> list[Path]:
+    """Fig. 1: the source expert (top) and the target agent (bottom) on the same target, frames at ``times``."""
+    from .plots import plt, save_figure
+
+    rows = [(f"source expert, {expert_joints} joints", episode_frames(policy_fn(expert), expert_joints, seed)),
+            (f"target agent, {agent_joints} joints", episode_frames(policy_fn(ta), agent_joints, seed))]
+    fig, axes = plt.subplots(2, len(times), figsize=(2.2 * len(times), 4.8))
+    for row, (label, frames) in zip(axes, rows):
+        for ax, t in zip(row, times):
+            ax.imshow(frames[t])
+            ax.set_xticks([]), ax.set_yticks([])
+            ax.set_title(f"t = {t}", fontsize=8)
+        row[0].set_ylabel(label, fontsize=9)
+    fig.suptitle(f"The {agent_joints}-joint target agent imitates the {expert_joints}-joint source expert", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out_dir, "fig1_imitation", caption)
