@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .envs import EPISODE_STEPS, ReacherEnv, StateLayout, clip_actions
+from .evaluate import EVAL_SEED
 from .ppo import Agent, PPOConfig, policy_fn
 from .storage import CorruptFileError, load_checkpoint, read_json
 
@@ -32,6 +34,21 @@ def load_imitation_policy(run: str | Path) -> tuple[Agent, dict]:
     except (KeyError, RuntimeError) as err:
         raise CorruptFileError(f"{run / 'final.pt'} does not hold TA's policy: {err}") from None
     return agent, config
+
+
+def run_policies(run: str | Path) -> tuple[Agent, Agent, dict]:
+    """A finished imitation run's source expert (the one its demonstrations came from), TA's final policy, and
+    the run's config."""
+    from .experts import load_expert
+    from .runs import expert_config, expert_dir
+
+    run = Path(run)
+    if not (run / "final.json").exists():
+        raise FileNotFoundError(f"{run} is not a finished imitation run (no final.json)")
+    ta, config = load_imitation_policy(run)
+    budget = read_json(run / "final.json")["budget"]
+    expert = load_expert(expert_dir(expert_config(config["expert_joints"], 0, budget), run.parent.parent))
+    return expert, ta, config
 
 
 def episode_frames(policy: Callable[[np.ndarray], np.ndarray], joints: int, seed: int, size: int = 240) -> np.ndarray:
@@ -59,11 +76,16 @@ def write_video(frames: np.ndarray, path: str | Path, fps: int = FPS) -> Path:
     return path
 
 
-def fig1(expert: Agent, ta: Agent, expert_joints: int, agent_joints: int, out_dir: str | Path, caption: str,
-         seed: int = 0, times: tuple[int, ...] = (0, 5, 10, 20, 50)) -> list[Path]:
-    """Fig. 1: the source expert (top) and the target agent (bottom) on the same target, frames at ``times``."""
+def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SEED,
+         times: tuple[int, ...] = (0, 5, 10, 20, 50)) -> list[Path]:
+    """Fig. 1 of a finished imitation run: its source expert (top) and its target agent (bottom) on one
+    held-out target (env seed ``seed``), frames at ``times``; ``fig1_imitation.png/pdf`` in ``out_dir``
+    (``caption``: what generated it)."""
+    from .methods import method_label
     from .plots import plt, save_figure
 
+    expert, ta, config = run_policies(run)
+    expert_joints, agent_joints = config["expert_joints"], config["agent_joints"]
     rows = [(f"source expert, {expert_joints} joints", episode_frames(policy_fn(expert), expert_joints, seed)),
             (f"target agent, {agent_joints} joints", episode_frames(policy_fn(ta), agent_joints, seed))]
     fig, axes = plt.subplots(2, len(times), figsize=(2.2 * len(times), 4.8))
@@ -73,6 +95,8 @@ def fig1(expert: Agent, ta: Agent, expert_joints: int, agent_joints: int, out_di
             ax.set_xticks([]), ax.set_yticks([])
             ax.set_title(f"t = {t}", fontsize=8)
         row[0].set_ylabel(label, fontsize=9)
-    fig.suptitle(f"The {agent_joints}-joint target agent imitates the {expert_joints}-joint source expert", fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, "fig1_imitation", caption)
+    fig.suptitle(f"The {agent_joints}-joint target agent imitates the {expert_joints}-joint source expert: "
+                 f"{method_label(config['method'], config['negatives'] != 'sa')}, seed {config['seed']}", fontsize=10)
+    fig.tight_layout(h_pad=1.5)
+    return save_figure(fig, out_dir, "fig1_imitation", f"{caption}, xdimlib {__version__}; held-out target (env seed "
+                                                       f"{seed})")
