@@ -18,7 +18,8 @@ EXPECTED_ROWS = {
     + 3 * len({m for _, m in grids.TABLE5_JOINTS}),  # 3 → 2 with and without the prior, the pairs with it
 }
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
-           "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png")
+           "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png",
+           "ta_3to2.mp4")
 
 
 def check_figures(directory: str | Path) -> list[str]:

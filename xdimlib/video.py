@@ -67,13 +67,39 @@ def episode_frames(policy: Callable[[np.ndarray], np.ndarray], joints: int, seed
 
 
 def write_video(frames: np.ndarray, path: str | Path, fps: int = FPS) -> Path:
-    """Frames (T, H, W, 3) as an H.264 MP4."""
+    """Frames (T, H, W, 3) as an H.264 MP4 (``.mp4``) or an animated GIF (``.gif``)."""
     import imageio.v2 as imageio
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimwrite(path, list(frames), fps=fps, codec="libx264", macro_block_size=8)
+    if path.suffix == ".gif":
+        imageio.mimwrite(path, list(frames), duration=1000 / fps, loop=0)
+    else:
+        imageio.mimwrite(path, list(frames), fps=fps, codec="libx264", macro_block_size=8)
     return path
+
+
+def stored_policy(folder: str | Path) -> tuple[Agent, int, str]:
+    """The policy a cached run folder holds: an expert's best (``best.pt``) or an imitation run's TA (``final.pt``);
+    with its number of joints and what it is ('expert' or 'ta')."""
+    from .experts import load_expert
+
+    folder = Path(folder)
+    if (folder / "best.pt").exists() and (folder / "final.json").exists():
+        agent = load_expert(folder)
+        return agent, agent.log_std.shape[0], "expert"
+    if (folder / "final.pt").exists() and (folder / "final.json").exists():
+        agent, config = load_imitation_policy(folder)
+        return agent, int(config["agent_joints"]), "ta"
+    raise FileNotFoundError(f"{folder} is neither a finished expert (best.pt) nor a finished imitation run (final.pt)")
+
+
+def render(folder: str | Path, path: str | Path, episodes: int = 1, seed: int = EVAL_SEED) -> Path:
+    """A video (MP4 or GIF, by ``path``'s suffix) of the policy a cached run folder holds, on ``episodes``
+    held-out targets one after the other."""
+    agent, joints, _ = stored_policy(folder)
+    return write_video(np.concatenate([episode_frames(policy_fn(agent), joints, seed + k) for k in range(episodes)]),
+                       path)
 
 
 def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SEED,
