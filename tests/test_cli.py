@@ -1,3 +1,4 @@
+import json
 import subprocess
 import sys
 
@@ -45,3 +46,24 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
     with run_lock(held):
         assert main(other) == 2
     assert "is being trained by another process" in capsys.readouterr().err
+
+
+def test_runs_lists_the_cache_and_evaluate_rescores_a_run(tiny_copy, capsys):
+    argv = ["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--steps", "3200", "--out", str(tiny_copy)]
+    assert main(argv) == 0
+    directory = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=3200), TINY_BUDGET, tiny_copy)
+    final = json.loads((directory / "final.json").read_text())
+    capsys.readouterr()
+    assert main(["evaluate", str(directory)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"ta, 2 joints, 100 held-out episodes: return {final['ta_ret']:.2f}, final distance "
+                          f"{final['ta_final_distance']:.3f}") and f"{final['ratio_zero']:.1%} (zero-action" in out
+    (directory.parent / "partial-run").mkdir()
+    assert main(["runs", "--results", str(tiny_copy)]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert len([line for line in table if "PPO (true reward)" in line and "finished" in line]) == 2
+    assert any("gail+common" in line and "3 → 2" in line and "3200" in line and "finished" in line for line in table)
+    assert any("partial (no metrics)" in line for line in table)
+    (directory / "final.pt").write_bytes(b"damaged")
+    assert main(["runs", "--results", str(tiny_copy)]) == 0
+    assert "damaged:" in capsys.readouterr().out

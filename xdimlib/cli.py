@@ -167,8 +167,38 @@ def _imitate(args: argparse.Namespace) -> None:
           f"success {final['ta_success_rate']:.0%}; {final['wall_time_s']:.0f} s")
 
 
+def _runs(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from .runs import catalogue
+    table = catalogue(args.results)
+    if table.empty:
+        print(f"no cached runs in {args.results or 'the results folder'}")
+        return
+    with pd.option_context("display.max_rows", None, "display.width", 200, "display.max_colwidth", 60):
+        print(table.drop(columns="folder" if not args.folders else []).to_string(index=False, float_format="%.3f"))
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from .evaluate import EVAL_SEED, evaluate
+    from .ppo import policy_fn
+    from .runs import safe_ratio, stored_policy
+    from .storage import read_json
+    agent, joints, what = stored_policy(args.folder)
+    score = evaluate(policy_fn(agent), joints, args.episodes, EVAL_SEED)
+    line = (f"{what}, {joints} joints, {args.episodes} held-out episodes: return {score.ret:.2f}, final distance "
+            f"{score.final_distance:.3f}, success {score.success_rate:.0%}")
+    if what == "ta":  # against the reference scores of TA's body the run was scored with
+        final = read_json(args.folder / "final.json")
+        line += (f"; imitation ratio {safe_ratio(score.ret, final['ref_expert'], final['ref_random']):.1%} "
+                 f"(random baseline), {safe_ratio(score.ret, final['ref_expert'], final['ref_zero']):.1%} "
+                 "(zero-action baseline)")
+    print(line)
+
+
 def _render(args: argparse.Namespace) -> None:
-    from .video import render, stored_policy
+    from .runs import stored_policy
+    from .video import render
     _, joints, what = stored_policy(args.folder)
     out = args.out or args.folder / f"{what}.mp4"
     if out.suffix not in (".mp4", ".gif"):
@@ -273,6 +303,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="resume an interrupted run from its checkpoint (default: on)")
     _add_wait_arg(im)
     im.set_defaults(func=_imitate)
+
+    cached = sub.add_parser("runs", help="the cached runs: kind, method, bodies, steps, seed, status, r_z")
+    _add_results_arg(cached, "--results")
+    cached.add_argument("--folders", action="store_true", help="show each run's folder name too")
+    cached.set_defaults(func=_runs)
+
+    ev = sub.add_parser("evaluate", help="score a cached expert's or imitation run's policy on held-out episodes")
+    ev.add_argument("folder", type=rule(options.existing_folder, "FOLDER"),
+                    help="an expert's folder (results/experts/<run>) or an imitation run's (results/imitation/<run>)")
+    ev.add_argument("--episodes", type=rule(lambda v, n: options.positive_int(v, n, 10_000), "--episodes"),
+                    default=100, help="held-out episodes (default 100, the tables' evaluation)")
+    ev.set_defaults(func=_evaluate)
 
     render = sub.add_parser("render", help="a video (MP4 or GIF) of a cached expert's or imitation run's policy")
     render.add_argument("folder", type=rule(options.existing_folder, "FOLDER"),

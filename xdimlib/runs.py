@@ -15,12 +15,14 @@ import pandas as pd
 
 from .ail import AILConfig, AILTrainer
 from .budgets import get_budget, results_dir
-from .cache import NUMBER, Fields, cached_run, move_aside, run_dir, run_lock, verified
-from .envs import check_num_joints
+from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
+from .envs import StateLayout, check_num_joints
 from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
-from .experts import DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, make_demos, train_expert
+from .experts import (DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, load_expert, make_demos,
+                      train_expert)
+from .ppo import Agent, PPOConfig
 from .runloop import Schedule, train
-from .storage import CorruptFileError, read_json, read_metrics
+from .storage import CorruptFileError, load_checkpoint, read_json, read_metrics
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
 """The evaluation settings every run's score depends on (part of every run's key)."""
@@ -219,3 +221,77 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
             df[k] = final[k]
         frames.append(df)
     return pd.concat(frames, ignore_index=True)
+
+
+# --- the policies and the catalogue of cached runs ---------------------------------------------------------
+
+
+def _imitation_policy(run: Path) -> tuple[Agent, dict]:
+    """TA's final policy of a finished imitation run folder, and the run's config (config.json's ``ail``)."""
+    config = read_json(run / "config.json")["ail"]
+    joints = int(config["agent_joints"])
+    agent = Agent(StateLayout(joints).dim, joints, PPOConfig(**config["ppo"]).hidden)
+    try:
+        agent.load_state_dict(load_checkpoint(run / "final.pt")["trainer"]["ta"]["agent"])
+    except (KeyError, RuntimeError) as err:
+        raise CorruptFileError(f"{run / 'final.pt'} does not hold TA's policy: {err}") from None
+    return agent, config
+
+
+def stored_policy(folder: str | Path) -> tuple[Agent, int, str]:
+    """The policy a cached run folder holds: an expert's best (``best.pt``) or an imitation run's TA
+    (``final.pt``); with its number of joints and what it is ('expert' or 'ta')."""
+    folder = Path(folder)
+    if (folder / "final.json").exists() and (folder / "best.pt").exists():
+        agent = load_expert(folder)
+        return agent, agent.log_std.shape[0], "expert"
+    if (folder / "final.json").exists() and (folder / "final.pt").exists():
+        agent, config = _imitation_policy(folder)
+        return agent, int(config["agent_joints"]), "ta"
+    raise FileNotFoundError(f"{folder} is neither a finished expert (best.pt) nor a finished imitation run (final.pt)")
+
+
+def imitation_policies(run: str | Path) -> tuple[Agent, Agent, dict]:
+    """A finished imitation run's source expert (the one its demonstrations came from), TA's final policy, and the
+    run's config."""
+    run = Path(run)
+    if not (run / "final.json").exists():
+        raise FileNotFoundError(f"{run} is not a finished imitation run (no final.json)")
+    ta, config = _imitation_policy(run)
+    budget = read_json(run / "final.json")["budget"]
+    return load_expert(expert_dir(expert_config(config["expert_joints"], 0, budget), run.parent.parent)), ta, config
+
+
+def catalogue(results: str | Path | None = None) -> pd.DataFrame:
+    """Every cached run folder: kind, method, bodies, steps, seed, status and (finished imitation runs) r_z and the
+    final distance. Status: finished (final.json verified), damaged (final.json does not verify), partial (no
+    final.json yet: the step of its last metrics row), or set aside (a ``.corrupt-N`` / ``.restarted-N`` folder)."""
+    results, rows = results_dir(results), []
+    for kind, fields in (("experts", EXPERT_FIELDS), ("imitation", IMITATION_FIELDS)):
+        for folder in sorted(p for p in (results / kind).glob("*") if p.is_dir()) if (results / kind).exists() else []:
+            spec = read_json(folder / "config.json") if (folder / "config.json").exists() else {}
+            config = spec.get("expert") or spec.get("ail") or {}
+            row = {"kind": kind, "folder": folder.name, "method": config.get("method", "PPO (true reward)"),
+                   "bodies": (f"{config['expert_joints']} → {config['agent_joints']}" if "agent_joints" in config
+                              else str(config.get("joints", "?"))),
+                   "steps": config.get("steps", config.get("total_steps")), "seed": config.get("seed"),
+                   "r_z": float("nan"), "final_distance": float("nan")}
+            if ".corrupt-" in folder.name or ".restarted-" in folder.name:
+                row["status"] = "set aside"
+            elif (folder / "final.json").exists():
+                try:
+                    final = check_final(folder, read_json(folder / "final.json"), fields)
+                    row["status"] = "finished"
+                    row["r_z"] = final.get("ratio_zero", float("nan"))
+                    row["final_distance"] = final.get("ta_final_distance", final.get("eval_final_distance"))
+                except CorruptFileError as err:
+                    row["status"] = f"damaged: {err}"
+            else:
+                try:
+                    done = read_metrics(folder / "metrics.csv")
+                    row["status"] = f"partial (step {int(done[-1]['step']):,})" if done else "partial (no rows)"
+                except (FileNotFoundError, CorruptFileError):
+                    row["status"] = "partial (no metrics)"
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["kind", "folder", "method", "bodies", "steps", "seed", "status", "r_z",
+                                       "final_distance"])
