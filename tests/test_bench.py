@@ -22,4 +22,5 @@ def test_bench_ppo_and_ail_report_ratios(capsys):
     ail = bench_ail("gail+shaping", steps=3200, repeats=1)
     print_ail(ail, "gail+shaping")
     out = capsys.readouterr().out
-    assert "expert settings:" in out and "ratio to raw mj_step" in out and "ratio imitation / PPO" in out
+    assert "expert settings:" in out and "ratio to raw mj_step" in out and "per env step, imitation / PPO" in out
+    assert ail["agents"] == 2 and "per agent:" in out and "Stable-Baselines3" not in out

@@ -160,8 +160,11 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
     obs = rng.normal(size=(100, EPISODE_STEPS, StateLayout(L).dim)).astype(np.float32)
     actions = rng.uniform(-1, 1, size=(100, EPISODE_STEPS, L)).astype(np.float32)
 
+    agents = {"n": 1}
+
     def ail() -> int:
         trainer = AILTrainer(config, obs, obs, actions)
+        agents["n"] = 2 if trainer.sa is not None else 1
         while trainer.steps < steps:
             trainer.iterate()
         return trainer.env_steps
@@ -173,13 +176,16 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
             learner.update(rollout, rollout.env_rewards)
         return learner.steps
 
-    return median_rates({"ppo": ppo, "ail": ail}, repeats)
+    return {**median_rates({"ppo": ppo, "ail": ail}, repeats), "agents": agents["n"]}
 
 
 def print_ail(rates: dict[str, float], method: str) -> None:
+    agents = int(rates["agents"])
+    who = "SA + TA + discriminator" if agents == 2 else "TA + discriminator"
     print(f"{'PPO, one agent':<40}  {rates['ppo']:>10,.0f} env-steps/s")
-    print(f"{method + ' (SA + TA + discriminator)':<40}  {rates['ail']:>10,.0f} env-steps/s (both agents' steps)")
+    print(f"{method + f' ({who})':<40}  {rates['ail']:>10,.0f} env-steps/s, all agents' steps; "
+          f"{rates['ail'] / agents:,.0f} per agent")
     ratio = rates["ail"] / rates["ppo"]
     note = "; above 1 only by noise: run it alone" if ratio > 1 else ""
-    print(f"ratio imitation / PPO per env step: {ratio:.2f}  (the discriminator's cost per env step "
-          f"{max(1 - ratio, 0):.0%}; target ≤ 30%{note})")
+    print(f"per env step, imitation / PPO: {ratio:.2f} (the discriminator's cost {max(1 - ratio, 0):.0%}; target ≤ 30%"
+          f"{note}); per agent: {ratio / agents:.2f} ({agents} agent(s) learning at once)")
