@@ -241,3 +241,28 @@ def test_batched_env_refuses_non_finite_actions_naming_env_joint_and_count():
     np.testing.assert_array_equal(envs.get_state()["state"], state)  # nothing stepped
     _, rewards, *_ = envs.step(np.full((8, 2), 0.3))
     assert np.isfinite(rewards).all() and not np.array_equal(envs.get_state()["state"], state)
+
+
+def test_next_step_autoreset_works_with_gymnasiums_vector_wrappers(rng):
+    """Next-step mode: the step after a truncation starts the next episode (action ignored, reward 0); the
+    episodes are those of the same-step mode, one step later; gymnasium's vector wrappers accept it."""
+    same, nxt = BatchedReacherEnv(3, 2), BatchedReacherEnv(3, 2, autoreset_mode="NextStep")
+    o_same, _ = same.reset(seed=4)
+    o_next, _ = nxt.reset(seed=4)
+    actions = rng.uniform(-1, 1, (EPISODE_STEPS + 5, 3, 2))
+    for t in range(EPISODE_STEPS):
+        o_same, r_same, _, tr_same, info = same.step(actions[t])
+        o_next, r_next, _, tr_next, _ = nxt.step(actions[t])
+        assert (tr_next == tr_same).all() and np.array_equal(r_same, r_next)
+    np.testing.assert_array_equal(o_next, info["final_obs"])  # the last observation itself
+    o_next, r_next, _, tr_next, _ = nxt.step(actions[EPISODE_STEPS])  # this action is ignored
+    np.testing.assert_array_equal(o_next, o_same)
+    np.testing.assert_array_equal(r_next, 0.0)
+    assert not tr_next.any()
+    for t in range(EPISODE_STEPS, EPISODE_STEPS + 5):
+        np.testing.assert_array_equal(same.step(actions[t])[0], nxt.step(actions[t])[0])
+    wrapped = gym.wrappers.vector.NormalizeObservation(BatchedReacherEnv(4, 2, autoreset_mode="NextStep"))
+    wrapped.reset(seed=0)
+    assert wrapped.step(np.zeros((4, 2)))[0].shape == (4, 12)
+    with pytest.raises(ValueError, match="autoreset_mode must be one of SameStep, NextStep"):
+        BatchedReacherEnv(2, 2, autoreset_mode="Disabled")

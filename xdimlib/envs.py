@@ -319,7 +319,10 @@ class BatchedReacherEnv(VectorEnv):
     parallel runs of a sweep do not compete); observations and rewards are computed in numpy. Env i is
     seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s.
     Episodes are truncated after ``max_episode_steps`` (50, as ``gym.make_vec`` passes the registered
-    limit). Autoreset is same-step: a truncated env's last observation is in ``info["final_obs"]``. Env
+    limit). Autoreset is same-step by default (what PPO here uses: a truncated env's last observation is
+    in ``info["final_obs"]``, the returned one starts the next episode); ``autoreset_mode="NextStep"``
+    gives gymnasium's next-step mode, which its vector wrappers need (the step after a truncation
+    resets that env, ignores its action and returns reward 0). Env
     seed s yields the same targets for every number of joints (``TARGET_STREAM``). ``step`` refuses
     actions holding NaN or ±inf (ValueError naming the env and joint) before any state changes.
     """
@@ -327,12 +330,18 @@ class BatchedReacherEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs: int = 64, num_joints: int = 2, num_threads: int = 1,
-                 render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS):
+                 render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         self.max_episode_steps = int(max_episode_steps)
+        modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
+        if AutoresetMode(autoreset_mode) not in modes:
+            raise ValueError(f"autoreset_mode must be one of {', '.join(m.value for m in modes)}, got {autoreset_mode!r}")
+        self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
+        self._next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
         if render_mode is not None:
             raise ValueError("BatchedReacherEnv does not render; use ReacherEnv(render_mode='rgb_array')")
         self.num_envs = int(num_envs)
@@ -360,6 +369,8 @@ class BatchedReacherEnv(VectorEnv):
         self._sensor = np.zeros((self.num_envs, FRAME_SKIP, 0))
         self._ctrl = np.zeros((self.num_envs, FRAME_SKIP, self.model.nu))
         self._t = np.zeros(self.num_envs, dtype=np.int64)
+        self._pending = np.zeros(self.num_envs, dtype=bool)
+        """Next-step autoreset: the envs whose episode ended on the last step (reset by the next one)."""
         self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
         self._targets: list[np.random.Generator] = [target_rng(int(r.integers(2**63))) for r in self._rngs]
         mujoco.mj_resetData(self.model, self._data)
@@ -375,13 +386,14 @@ class BatchedReacherEnv(VectorEnv):
 
     def get_state(self) -> dict[str, Any]:
         """The arms' physics state, step counters and RNG states (for checkpoints)."""
-        return {"state": self._state.copy(), "t": self._t.copy(),
+        return {"state": self._state.copy(), "t": self._t.copy(), "pending": self._pending.copy(),
                 "rngs": json.dumps([r.bit_generator.state for r in self._rngs + self._targets])}
 
     def set_state(self, state: dict[str, Any]) -> None:
         if state["state"].shape != self._state.shape:
             raise ValueError(f"env state has shape {state['state'].shape}, expected {self._state.shape}")
         self._state[:], self._t[:] = state["state"], state["t"]
+        self._pending[:] = state.get("pending", False)  # same-step checkpoints written before it existed lack it
         for rng, s in zip(self._rngs + self._targets, json.loads(state["rngs"]), strict=True):
             rng.bit_generator.state = s
 
@@ -394,6 +406,7 @@ class BatchedReacherEnv(VectorEnv):
             self._targets = [target_rng(s) for s in seeds]
         for i in range(self.num_envs):
             self._reset_env(i)
+        self._pending[:] = False
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         return obs, {"distance": dist}
 
@@ -407,11 +420,17 @@ class BatchedReacherEnv(VectorEnv):
                               state=self._out, sensordata=self._sensor)
         self._state[:] = self._out[:, -1]
         self._t += 1
+        pending = self._pending.copy()
+        for i in np.flatnonzero(pending):  # next-step autoreset: these envs start their next episode instead
+            self._reset_env(i)
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         r_dist, r_ctrl = reward_terms(dist, actions)
+        r_dist[pending], r_ctrl[pending] = 0.0, 0.0
         truncated = self._t >= self.max_episode_steps
         info: dict[str, Any] = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
-        if truncated.any():
+        if self._next_step:
+            self._pending[:] = truncated
+        elif truncated.any():
             info["final_obs"], info["_final_obs"] = obs.copy(), truncated.copy()
             for i in np.flatnonzero(truncated):
                 self._reset_env(i)
