@@ -67,3 +67,20 @@ def test_runs_lists_the_cache_and_evaluate_rescores_a_run(tiny_copy, capsys):
     (directory / "final.pt").write_bytes(b"damaged")
     assert main(["runs", "--results", str(tiny_copy)]) == 0
     assert "damaged:" in capsys.readouterr().out
+
+
+def test_tensorboard_logs_every_metrics_row_when_asked(tiny_copy, tmp_path, monkeypatch):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from xdimlib.storage import read_metrics
+    monkeypatch.setenv("XDIM_TENSORBOARD", str(tmp_path / "tb"))
+    argv = ["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--steps", "9600", "--out", str(tiny_copy)]
+    assert main(argv) == 0
+    directory = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=9600), TINY_BUDGET, tiny_copy)
+    events = EventAccumulator(str(tmp_path / "tb" / "imitation" / directory.name))
+    events.Reload()
+    rows = read_metrics(directory / "metrics.csv")
+    logged = events.Scalars("ta_return")
+    assert [e.step for e in logged] == [int(r["step"]) for r in rows]
+    assert [e.value for e in logged] == pytest.approx([r["ta_return"] for r in rows], rel=1e-6)
+    assert "ta_eval_return" in events.Tags()["scalars"]

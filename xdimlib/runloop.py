@@ -13,6 +13,8 @@ draws, so a resumed run ends bit-identical to an uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -88,6 +90,7 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
     saved = trainer.steps  # where a rerun resumes from
     bar = tqdm(total=schedule.total_steps, initial=trainer.steps, unit="step", unit_scale=True, disable=not progress,
                desc=desc, mininterval=2.0)
+    board = tensorboard_writer(directory, trainer.steps)
     start, start_env_steps = time.time(), trainer.env_steps
     try:
         while trainer.steps < schedule.total_steps:
@@ -100,6 +103,10 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
                 row.update(dict.fromkeys(trainer.eval_columns, float("nan")))
             with _writing("metrics row", directory, saved):
                 metrics.append(row)
+            if board is not None:
+                for name, value in row.items():
+                    if math.isfinite(value):
+                        board.add_scalar(name, value, trainer.steps)
             bar.update(trainer.steps - bar.n)
             bar.set_postfix(trainer.progress(row), refresh=False)
             if next_ckpt <= trainer.steps < schedule.total_steps:
@@ -118,8 +125,26 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
                              f"rerun the same command to resume from step {saved:,}") from None
     finally:
         bar.close()  # before any message: the bar's line ends
+        if board is not None:
+            board.close()
     ckpt.unlink(missing_ok=True)  # the artefacts hold the finished state
     return final
+
+
+TENSORBOARD_ENV = "XDIM_TENSORBOARD"
+"""Set to a folder to also log every metrics row to TensorBoard there (``tensorboard --logdir`` it); metrics.csv
+stays the record every table and figure is made from."""
+
+
+def tensorboard_writer(directory: Path, step: int):
+    """A TensorBoard writer for a run folder under ``$XDIM_TENSORBOARD/<kind>/<run>``, or None when it is unset;
+    a resumed run drops the events after its checkpoint (``purge_step``), as metrics.csv drops its rows."""
+    root = os.environ.get(TENSORBOARD_ENV)
+    if not root:
+        return None
+    from torch.utils.tensorboard import SummaryWriter  # needs the tensorboard package
+
+    return SummaryWriter(log_dir=str(Path(root) / directory.parent.name / directory.name), purge_step=step or None)
 
 
 class RunInterrupted(KeyboardInterrupt):
