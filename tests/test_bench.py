@@ -15,7 +15,7 @@ def test_bench_envs_reports_all_five_rates(capsys):
 
 @pytest.mark.slow
 def test_bench_ppo_and_ail_report_ratios(capsys):
-    ppo = bench_ppo(num_joints=2, steps=3200, repeats=1)
+    ppo = bench_ppo(num_joints=2, steps=3200, repeats=1, vs_sb3=True)
     assert ppo["PPO training, imitation settings"] > 0 and ppo["PPO training, expert settings"] > 0
     assert 0 < ppo["share collect, imitation"] < 1 and 0 < ppo["share collect, expert"] < 1
     print_ppo(ppo)
@@ -23,4 +23,5 @@ def test_bench_ppo_and_ail_report_ratios(capsys):
     print_ail(ail, "gail+shaping")
     out = capsys.readouterr().out
     assert "expert settings:" in out and "ratio to raw mj_step" in out and "per env step, imitation / PPO" in out
-    assert ail["agents"] == 2 and "per agent:" in out and "Stable-Baselines3" not in out
+    assert ail["agents"] == 2 and "per agent:" in out and "to Stable-Baselines3's PPO" in out
+    assert ppo["Stable-Baselines3 PPO (8 envs)"] > 0

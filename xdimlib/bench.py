@@ -92,9 +92,22 @@ def print_envs(rates: dict[str, float], num_envs: int) -> None:
     print(f"ratio batched 2 threads / 1 thread:      {two / ours:.2f}x")
 
 
-def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> dict[str, float]:
+def sb3_rate(num_joints: int, steps: int) -> Callable[[], int]:
+    """Stable-Baselines3's PPO (its defaults: 2048-step rollouts, 10 epochs of 64-sample minibatches) learning
+    ``xdimlib/Reacher-v0`` in 8 DummyVecEnv envs, one torch thread: the reference implementation's rate."""
+    from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    def run() -> int:
+        envs = make_vec_env("xdimlib/Reacher-v0", n_envs=8, seed=0, env_kwargs={"num_joints": num_joints})
+        SB3PPO("MlpPolicy", envs, n_steps=256, seed=0, device="cpu").learn(total_timesteps=steps)
+        return steps
+    return run
+
+
+def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb3: bool = False) -> dict[str, float]:
     """End-to-end PPO training env-steps/s (collection + updates) of the imitation learners' and the experts'
-    PPO settings, beside the raw simulator, in one run."""
+    PPO settings, beside the raw simulator (and, with ``vs_sb3``, Stable-Baselines3's PPO), in one run."""
     import torch
 
     from .experts import EXPERT_PPO
@@ -126,6 +139,7 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3) -> di
         f"xdimlib BatchedReacherEnv({num_envs})": vector_env_rate(
             BatchedReacherEnv(num_envs, num_joints), steps // num_envs // 4),
         **{f"PPO training, {name} settings": train(name) for name in configs},
+        **({"Stable-Baselines3 PPO (8 envs)": sb3_rate(num_joints, steps // 4)} if vs_sb3 else {}),
     }, repeats)
     out = {**rates, "torch threads": torch.get_num_threads()}
     for name in configs:
@@ -139,8 +153,10 @@ def print_ppo(rates: dict[str, float]) -> None:
     print(f"torch threads {rates['torch threads']}")
     for name in [k.removeprefix("share collect, ") for k in rates if k.startswith("share collect, ")]:
         ppo = rates[f"PPO training, {name} settings"]
+        sb3 = rates.get("Stable-Baselines3 PPO (8 envs)")
         print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
-              f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}")
+              f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}"
+              + (f"; to Stable-Baselines3's PPO {ppo / sb3:.1f}x (measured in this run)" if sb3 else ""))
     print("targets: ≥ 25k env-steps/s end to end; an expert's 1.5M steps within 2 minutes (≥ 12.5k)")
 
 

@@ -50,7 +50,11 @@ def _bench_envs(args: argparse.Namespace) -> None:
 def _bench_ppo(args: argparse.Namespace) -> None:
     from .bench import bench_ppo, print_ppo
     print(f"xdim bench ppo: {args.joints} joints, {args.steps:,} env steps, median of {args.repeats} repeats")
-    print_ppo(bench_ppo(args.joints, args.steps, args.repeats))
+    if args.vs == "sb3":
+        import importlib.util
+        if importlib.util.find_spec("stable_baselines3") is None:
+            raise options.OptionError("--vs sb3 needs Stable-Baselines3: .venv/bin/pip install stable-baselines3")
+    print_ppo(bench_ppo(args.joints, args.steps, args.repeats, vs_sb3=args.vs == "sb3"))
 
 
 def _bench_ail(args: argparse.Namespace) -> None:
@@ -263,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     ppo = bench_sub.add_parser("ppo", help="end-to-end PPO training env-steps/s beside the raw simulator")
     ppo.add_argument("--joints", type=rule(options.joints, "--joints"), default=2)
     _add_bench_args(ppo, 320_000, 3)
+    ppo.add_argument("--vs", choices=("sb3",), default=None,
+                     help="also measure Stable-Baselines3's PPO in the same run (where it is installed)")
     ppo.set_defaults(func=_bench_ppo)
     ail = bench_sub.add_parser("ail", help="imitation env-steps/s (SA + TA + discriminator) beside plain PPO")
     ail.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping")
