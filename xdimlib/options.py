@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -121,6 +122,14 @@ def writable_folder(value: object, name: str) -> Path | None:
     return path
 
 
+def scheduler(value: object, name: str = "scheduler") -> str | None:
+    """Where a sweep's runs go: None (a local process pool), 'local' (a Dask LocalCluster) or a Dask scheduler's
+    address, tcp://HOST:PORT."""
+    if value is None or value == "local" or (isinstance(value, str) and re.fullmatch(r"(tcp|tls)://[^\s/:]+:\d{1,5}", value)):
+        return value  # type: ignore[return-value]
+    raise OptionError(f"{name} must be 'local' or a Dask scheduler address such as tcp://HOST:8786, got {value!r}")
+
+
 def existing_folder(value: object, name: str) -> Path:
     """A folder that exists (to read from)."""
     if not isinstance(value, (str, os.PathLike)) or not str(value).strip():
@@ -147,7 +156,8 @@ def joints_list(value: object, name: str = "joints") -> tuple[int, ...]:
 
 NOTEBOOK_RULES = {"budget": budget, "seeds": seeds, "jobs": jobs, "results_dir": writable_folder,
                   "figures_dir": writable_folder, "action_priors": action_priors, "action_prior": action_prior,
-                  "best_action_prior": action_prior, "best_method": method, "joints": joints_list}
+                  "best_action_prior": action_prior, "best_method": method, "joints": joints_list,
+                  "scheduler": scheduler}
 """The rule of every notebook parameter (papermill's ``-p NAME VALUE``)."""
 
 
@@ -160,16 +170,19 @@ def notebook_parameters(**values: object) -> dict[str, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Check ``run_all.sh``'s pipeline flags: ``--budget``, ``--jobs``."""
+    """Check ``run_all.sh``'s pipeline flags: ``--budget``, ``--jobs``, ``--scheduler``."""
     parser = argparse.ArgumentParser(prog="run_all.sh", add_help=False)
     parser.add_argument("--budget", type=str)
     parser.add_argument("--jobs", type=str)
+    parser.add_argument("--scheduler", type=str)
     args = parser.parse_args(argv)
     try:
         if args.budget is not None:
             budget(args.budget, "--budget")
         if args.jobs is not None:
             jobs(args.jobs, "--jobs")
+        if args.scheduler is not None:
+            scheduler(args.scheduler, "--scheduler")
     except OptionError as err:
         print(f"run_all.sh: {err}", file=sys.stderr)
         return 2

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from pathlib import Path
 
 import pandas as pd
@@ -34,13 +36,36 @@ def _init_worker() -> None:
 
 
 def _expert_job(config: ExpertConfig, results: str) -> None:
+    _init_worker()  # every job sets up what it needs: a cluster's workers run no initialiser
     get_demos(config, results, progress=False)
 
 
 def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
+    _init_worker()
     # no stderr line for an undefined ratio (a weak quick-budget expert): the sweep's tables mark it and say why
     return run_imitation(config, imitation_inputs(config, budget, results, progress=False), results, progress=False,
                          warn_undefined_ratio=False)
+
+
+@contextmanager
+def scheduler_executor(scheduler: str | None, jobs: int) -> Iterator[Executor | None]:
+    """The executor a sweep's ``scheduler`` names: None (the default process pool), 'local' (a Dask
+    ``LocalCluster`` of ``jobs`` single-threaded worker processes) or a running Dask scheduler's address
+    (``tcp://HOST:8786``; its workers must share the results folder). A run whose worker dies is
+    resubmitted by Dask and resumes from its checkpoint; the run folder's lock keeps two workers off one run."""
+    scheduler = options.scheduler(scheduler)
+    if scheduler is None:
+        yield None
+        return
+    from distributed import Client, LocalCluster
+
+    if scheduler == "local":
+        with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            yield client.get_executor(pure=False)
+    else:
+        with Client(scheduler) as client:
+            yield client.get_executor(pure=False)
 
 
 def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:
@@ -73,11 +98,12 @@ def _jobs(jobs: int | None) -> int:
 
 
 def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None = None, jobs: int | None = None,
-              executor: Executor | None = None) -> list[dict]:
+              executor: Executor | None = None, scheduler: str | None = None) -> list[dict]:
     """Run imitation configs (cached) over an Executor, experts first; one progress bar for the sweep.
 
-    ``executor``: any ``concurrent.futures.Executor``; by default a local process pool of ``jobs``
-    workers (default: the machine's cores), one torch thread each.
+    ``executor``: any ``concurrent.futures.Executor``; else the one ``scheduler`` names
+    (``scheduler_executor``); by default a local process pool of ``jobs`` workers (default: the
+    machine's cores), one torch thread each.
     """
     for c in configs:
         c.validate()  # every config is checked before anything trains
@@ -85,17 +111,21 @@ def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None 
     experts = [j for j in sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
                if not _demos_ready(expert_config(j, 0, budget), results)]
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
-    execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
-             [(_imitation_job, (c, budget, results)) for c in todo]], jobs, executor, f"sweep ({budget})")
+    phases = [[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
+              [(_imitation_job, (c, budget, results)) for c in todo]]
+    with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
+        execute(phases, jobs, executor or cluster, f"sweep ({budget})")
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
 
 
 def experts_table(budget: str, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
-                  jobs: int | None = None, executor: Executor | None = None) -> pd.DataFrame:
+                  jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None) -> pd.DataFrame:
     """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
     results, jobs = str(results_dir(results)), _jobs(jobs)
-    execute([[(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
-              if not _demos_ready(expert_config(j, 0, budget), results)]], jobs, executor, f"experts ({budget})")
+    phase = [(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
+             if not _demos_ready(expert_config(j, 0, budget), results)]
+    with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
+        execute([phase], jobs, executor or cluster, f"experts ({budget})")
     rows = []
     for j in joints:
         directory, final = get_expert(expert_config(j, 0, budget), results, progress=False)

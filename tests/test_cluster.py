@@ -1,0 +1,51 @@
+"""Sweeps on a real Dask LocalCluster (2 worker processes, 1 thread each): the same results as in one process."""
+
+import shutil
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from conftest import TINY_BUDGET
+from test_runs import small
+from xdimlib import budgets, options, runs, sweeps
+from xdimlib.storage import read_metrics
+
+pytestmark = pytest.mark.slow
+
+
+def _untimed(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "steps_per_s"} for r in rows]
+
+
+def test_a_sweep_on_a_local_cluster_equals_the_same_sweep_in_one_process(tiny_results, tmp_path):
+    from distributed import Client, LocalCluster
+
+    configs = [small("gail+common", seed=s) for s in range(3)] + [small("gail+shaping+dann")]
+    alone, cluster_results = (shutil.copytree(tiny_results, tmp_path / name) for name in ("alone", "cluster"))
+    with ThreadPoolExecutor(1) as pool:
+        expected = sweeps.run_sweep(configs, TINY_BUDGET, alone, executor=pool)
+    tiny = budgets.BUDGETS[TINY_BUDGET]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.run(lambda: budgets.BUDGETS.setdefault(TINY_BUDGET, tiny))  # the test's own budget, on each worker
+        finals = sweeps.run_sweep(configs, TINY_BUDGET, cluster_results, executor=client.get_executor(pure=False))
+        assert len(client.scheduler_info()["workers"]) == 2
+    def untimed(final: dict) -> dict:  # the wall time and the metrics file's hash (its timing column) differ
+        return {**{k: v for k, v in final.items() if k != "wall_time_s"},
+                "artefacts": {k: v for k, v in final["artefacts"].items() if k != "metrics.csv"}}
+
+    assert [untimed(f) for f in finals] == [untimed(f) for f in expected]  # final.pt's sha256 included
+    for c in configs:  # every metrics value but the timing, bit for bit (NaN where a column does not apply)
+        np.testing.assert_equal(_untimed(read_metrics(runs.imitation_dir(c, TINY_BUDGET, cluster_results) / "metrics.csv")),
+                                _untimed(read_metrics(runs.imitation_dir(c, TINY_BUDGET, alone) / "metrics.csv")))
+
+
+def test_the_scheduler_option_names_its_executor():
+    with sweeps.scheduler_executor("local", 1) as executor:
+        assert executor.submit(pow, 2, 5).result() == 32
+    with sweeps.scheduler_executor(None, 1) as executor:
+        assert executor is None
+    with pytest.raises(options.OptionError, match="scheduler must be 'local' or a Dask scheduler address"):
+        with sweeps.scheduler_executor("http://x", 1):
+            pass
