@@ -49,3 +49,40 @@ def test_the_scheduler_option_names_its_executor():
     with pytest.raises(options.OptionError, match="scheduler must be 'local' or a Dask scheduler address"):
         with sweeps.scheduler_executor("http://x", 1):
             pass
+
+
+def test_a_worker_lost_mid_run_is_resubmitted_and_its_run_resumes(tiny_results, tmp_path):
+    """The worker training a run is killed after the run's first checkpoint: Dask resubmits the run, which
+    resumes from its checkpoint on the other worker and ends as if nothing happened; nothing trains twice
+    past the checkpoint."""
+    import os
+    import signal
+    import time
+
+    from distributed import Client, LocalCluster
+
+    config = small("gail+common", steps=4000, checkpoints=5)  # ten 400-step iterations, a checkpoint every two
+    alone, cluster_results = (shutil.copytree(tiny_results, tmp_path / name) for name in ("alone", "cluster"))
+    with ThreadPoolExecutor(1) as pool:
+        expected = sweeps.run_sweep([config], TINY_BUDGET, alone, executor=pool)[0]
+    directory = runs.imitation_dir(config, TINY_BUDGET, cluster_results)
+    tiny = budgets.BUDGETS[TINY_BUDGET]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.run(lambda: budgets.BUDGETS.setdefault(TINY_BUDGET, tiny))
+        pids = client.run(os.getpid)
+        future = client.get_executor(pure=False).submit(sweeps._imitation_job, config, TINY_BUDGET, str(cluster_results))
+        deadline = time.time() + 300
+        while not (directory / "checkpoint.pt").exists():
+            assert time.time() < deadline and not future.done(), "the run never reached its first checkpoint"
+            time.sleep(0.02)
+        running = [a for a, tasks in client.processing().items() if tasks]
+        assert len(running) == 1
+        os.kill(pids[running[0]], signal.SIGKILL)  # the worker dies mid-run, its run folder's lock with it
+        final = future.result(timeout=600)
+    rows = read_metrics(directory / "metrics.csv")
+    assert [r["step"] for r in rows] == [400.0 * k for k in range(1, 11)]  # every interval once in the record
+    np.testing.assert_equal(_untimed(rows), _untimed(read_metrics(runs.imitation_dir(config, TINY_BUDGET, alone)
+                                                                  / "metrics.csv")))
+    assert {k: v for k, v in final.items() if k not in ("wall_time_s", "artefacts")} == {
+        k: v for k, v in expected.items() if k not in ("wall_time_s", "artefacts")}
