@@ -64,6 +64,8 @@ CLI_CASES = [
     ("bench ail --steps 0", ["--steps", "got 0"]),
     ("bench", ["required", "bench"]),
     ("check-figures --dir /nonexistent/figures", ["--dir", "does not exist"]),
+    ("plan --cores 0", ["--cores", "got 0"]),
+    ("plan --budget huge", ["--budget", "'huge'"]),
     (f"check-figures --dir {FILE}", ["--dir", "is not a folder"]),
     ("nonsense", ["invalid choice", "nonsense"]),
 ]

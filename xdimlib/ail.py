@@ -139,6 +139,14 @@ class AILConfig:
                       "ppo": PPOConfig(**d["ppo"]), "disc": DiscConfig(**d["disc"])})
 
 
+def trains_source_agent(config: AILConfig) -> bool:
+    """Whether a term of the method needs SA: as the discriminator's negatives, for an aligner (SA's features
+    against TA's) or for an extractor fitted on SA's rollouts. Without one, no SA env steps are taken."""
+    method = config.components
+    return ((method.head.adversarial and "sa" in config.negatives.split("+")) or method.aligner is not None
+            or method.extractor.paired or method.extractor.needs_sa)
+
+
 class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""
@@ -216,8 +224,7 @@ class AILTrainer:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
-        needs_sa = ((method.head.adversarial and "sa" in self.negatives) or method.aligner is not None
-                    or method.extractor.paired or method.extractor.needs_sa)
+        needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
         # score L-joint actions, so with TA among the negatives the logit is f alone (state-only AIRL)
         self.use_log_pi = method.head.uses_log_pi and self.negatives == ("sa",)

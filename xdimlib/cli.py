@@ -200,6 +200,11 @@ def _evaluate(args: argparse.Namespace) -> None:
     print(line)
 
 
+def _plan(args: argparse.Namespace) -> None:
+    from .plan import measure_rates, print_plans
+    print_plans(tuple(args.budget), tuple(args.cores), measure_rates())
+
+
 def _render(args: argparse.Namespace) -> None:
     from .runs import stored_policy
     from .video import render
@@ -309,6 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="resume an interrupted run from its checkpoint (default: on)")
     _add_wait_arg(im)
     im.set_defaults(func=_imitate)
+
+    plan = sub.add_parser("plan", help="runs, env steps, core-hours and wall time of the pipeline at a budget, "
+                                       "from throughput measured here")
+    plan.add_argument("--budget", type=rule(options.budget, "--budget"), nargs="+", default=["default", "paper"])
+    plan.add_argument("--cores", type=rule(lambda v, n: options.positive_int(v, n, 100_000), "--cores"), nargs="+",
+                      default=[2, 16, 128])
+    plan.set_defaults(func=_plan)
 
     cached = sub.add_parser("runs", help="the cached runs: kind, method, bodies, steps, seed, status, r_z")
     _add_results_arg(cached, "--results")
