@@ -96,6 +96,7 @@ RUN_ALL_CASES = [
     ("--quick --only nope", ["--only", "nope"]),
     ("--quick --only", ["--only needs a notebook name"]),
     ("--quick --seeds 3", ["unknown option", "--seeds"]),
+    ("--default --scheduler http://host", ["--scheduler", "'http://host'", "tcp://HOST:8786"]),
     ("--bogus", ["usage"]),
 ]
 
@@ -129,6 +130,7 @@ NOTEBOOK_CASES = [
     ({"joints": [2, 7]}, ["joints[1]", "7"]),
     ({"joints": 3}, ["joints", "list"]),
     ({"seed": 1}, ["unknown notebook parameter", "seed", "seeds"]),
+    ({"scheduler": "dask"}, ["scheduler", "'dask'"]),
 ]
 
 
