@@ -420,12 +420,14 @@ class BatchedReacherEnv(VectorEnv):
                               state=self._out, sensordata=self._sensor)
         self._state[:] = self._out[:, -1]
         self._t += 1
-        pending = self._pending.copy()
-        for i in np.flatnonzero(pending):  # next-step autoreset: these envs start their next episode instead
+        # next-step autoreset only: the envs whose episode ended last step start their next one instead
+        pending = np.flatnonzero(self._pending) if self._next_step else ()
+        for i in pending:
             self._reset_env(i)
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         r_dist, r_ctrl = reward_terms(dist, actions)
-        r_dist[pending], r_ctrl[pending] = 0.0, 0.0
+        if len(pending):
+            r_dist[pending], r_ctrl[pending] = 0.0, 0.0
         truncated = self._t >= self.max_episode_steps
         info: dict[str, Any] = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
         if self._next_step:
