@@ -14,6 +14,7 @@ from xdimlib.envs import (
     StateLayout,
     build_spec,
     fingertip_xy,
+    observe,
 )
 
 
@@ -154,6 +155,25 @@ def test_make_vec_gives_batched_env():
                          max_episode_steps=3)
     short.reset(seed=0)
     assert [bool(short.step(np.zeros((2, 2)))[3].all()) for _ in range(3)] == [False, False, True]
+
+
+@pytest.mark.parametrize("n", range(2, 7))
+def test_single_env_observation_is_observe_bit_for_bit(rng, n):
+    """The single env writes its observation with its own small-array code; it must equal eq. (12)'s
+    batched :func:`observe` exactly, far outside the states an episode reaches too."""
+    env = ReacherEnv(n)
+    env.reset(seed=0)
+    for _ in range(300):
+        env.data.qpos[:] = rng.uniform(-4, 4, env.model.nq)
+        env.data.qvel[:] = rng.normal(0, 3, env.model.nv)
+        obs, dist = env._obs()
+        want, want_dist = observe(env.data.qpos, env.data.qvel, n)
+        np.testing.assert_array_equal(obs, want)
+        assert dist == float(want_dist)
+    action = rng.uniform(-1, 1, n)
+    _, reward, _, _, info = env.step(action)
+    assert info["reward_ctrl"] == -float(np.square(action).sum())
+    assert reward == info["reward_dist"] + info["reward_ctrl"] == -info["distance"] + info["reward_ctrl"]
 
 
 @pytest.mark.parametrize("num_threads", [1, 2])

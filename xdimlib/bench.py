@@ -88,6 +88,8 @@ def print_envs(rates: dict[str, float], num_envs: int) -> None:
     print(f"ratio batched / gymnasium SyncVectorEnv: {ours / rates[f'gymnasium Reacher-v5 SyncVectorEnv({num_envs})']:.2f}x"
           "  (target ≥ 2x)")
     print(f"ratio batched / raw mj_step:             {ours / rates['raw mj_step (1 core)']:.2f}  (target ≥ 0.60)")
+    single = rates["xdimlib Reacher-v0"] / rates["gymnasium Reacher-v5"]
+    print(f"ratio single / gymnasium Reacher-v5:     {single:.2f}x  (target ≥ 1x)")
     two = rates[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"]
     print(f"ratio batched 2 threads / 1 thread:      {two / ours:.2f}x")
 

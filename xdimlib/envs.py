@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -189,11 +190,16 @@ def sample_initial_state(rng: np.random.Generator, targets: np.random.Generator,
     return qpos, qvel
 
 
+def link_lengths(num_joints: int) -> np.ndarray:
+    """Each link's length from its joint to the next joint, the last one to the fingertip."""
+    lengths = np.full(num_joints, ARM_LENGTH / num_joints)
+    lengths[-1] += FINGERTIP_OFFSET
+    return lengths
+
+
 def fingertip_xy(qpos: np.ndarray, num_joints: int) -> np.ndarray:
     """Planar forward kinematics of the fingertip, batched over leading dims: (..., nq) → (..., 2)."""
-    link = ARM_LENGTH / num_joints
-    lengths = np.full(num_joints, link)
-    lengths[-1] += FINGERTIP_OFFSET
+    lengths = link_lengths(num_joints)
     phi = np.cumsum(qpos[..., :num_joints], axis=-1)
     return np.stack([(lengths * np.cos(phi)).sum(-1), (lengths * np.sin(phi)).sum(-1)], axis=-1)
 
@@ -270,10 +276,21 @@ class ReacherEnv(gym.Env):
         self._size = (width, height)
         self._renderer: mujoco.Renderer | None = None
         self._targets: np.random.Generator | None = None
+        self._lengths = link_lengths(self.num_joints)
+        self._out = np.zeros(self.layout.dim, np.float32)
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl  # views of MjData's buffers
 
     def _obs(self) -> tuple[np.ndarray, float]:
-        obs, dist = observe(self.data.qpos, self.data.qvel, self.num_joints)
-        return obs, float(dist)
+        """:func:`observe` for one arm, written into a buffer (the same values, bit for bit; a single env's
+        step is mostly such small-array overhead, so the calls are the ufuncs themselves)."""
+        n, q, out, lengths = self.num_joints, self._qpos, self._out, self._lengths
+        theta = q[:n]
+        phi = theta.cumsum()
+        tip_x, tip_y = np.add.reduce(lengths * np.cos(phi)), np.add.reduce(lengths * np.sin(phi))
+        out[:n], out[n:2 * n], out[2 * n:3 * n] = np.cos(theta), np.sin(theta), self._qvel[:n]
+        out[3 * n:] = tip_x, tip_y, ARM_HEIGHT, q[n], q[n + 1], ARM_HEIGHT
+        dx, dy = tip_x - q[n], tip_y - q[n + 1]
+        return out.copy(), math.sqrt(dx * dx + dy * dy)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -289,12 +306,12 @@ class ReacherEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if not np.isfinite(action).all():  # MuJoCo would only warn, and the rewards turn NaN
             raise nonfinite_action_error(action, batched=False)
-        self.data.ctrl[:] = action
+        self._ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
         obs, dist = self._obs()
-        r_dist, r_ctrl = reward_terms(np.float64(dist), action)
-        info = {"reward_dist": float(r_dist), "reward_ctrl": float(r_ctrl), "distance": dist}
-        return obs, float(r_dist + r_ctrl), False, False, info
+        r_dist, r_ctrl = -dist, -float(np.add.reduce(np.square(action)))  # reward_terms, on scalars
+        info = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
+        return obs, r_dist + r_ctrl, False, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":
