@@ -67,6 +67,10 @@ run_pipeline() {
   [[ $budget == quick ]] && figures=$ROOT/figures/quick
   local executed=$figures/notebooks
   mkdir -p "$executed"
+  # the pipeline efficiency's bound: one core's raw mj_step rate, measured before anything runs
+  local raw t0
+  raw=$("$PY" -m xdimlib.plan --raw-rate)
+  t0=$(date +%s.%N)
   local start=$SECONDS
   local ran=0
   shopt -s nullglob
@@ -93,6 +97,10 @@ run_pipeline() {
     "$VENV/bin/xdim" bench envs --repeats 3
   fi
   echo "run_all.sh: ran $ran notebook(s) at budget '$budget' in $((SECONDS - start)) s"
+  if [[ $ran -gt 0 && ( -z $scheduler || $scheduler == local ) ]]; then  # a remote cluster's cores are not known here
+    "$PY" -m xdimlib.plan --efficiency --since "$t0" --wall "$((SECONDS - start))" --cores "${jobs:-$(nproc)}" \
+      --raw "$raw" | sed 's/^/run_all.sh: /'
+  fi
   echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in $ROOT/results"
 }
 

@@ -25,10 +25,10 @@ def test_a_sweep_on_a_local_cluster_equals_the_same_sweep_in_one_process(tiny_re
     alone, cluster_results = (shutil.copytree(tiny_results, tmp_path / name) for name in ("alone", "cluster"))
     with ThreadPoolExecutor(1) as pool:
         expected = sweeps.run_sweep(configs, TINY_BUDGET, alone, executor=pool)
-    tiny = budgets.BUDGETS[TINY_BUDGET]
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
-        client.run(lambda: budgets.BUDGETS.setdefault(TINY_BUDGET, tiny))  # the test's own budget, on each worker
+        # the test's own budget is registered here only: the jobs carry it resolved, so the workers need nothing
+        assert not any(client.run(lambda: TINY_BUDGET in budgets.BUDGETS).values())
         finals = sweeps.run_sweep(configs, TINY_BUDGET, cluster_results, executor=client.get_executor(pure=False))
         assert len(client.scheduler_info()["workers"]) == 2
     def untimed(final: dict) -> dict:  # the wall time and the metrics file's hash (its timing column) differ
@@ -66,12 +66,11 @@ def test_a_worker_lost_mid_run_is_resubmitted_and_its_run_resumes(tiny_results, 
     with ThreadPoolExecutor(1) as pool:
         expected = sweeps.run_sweep([config], TINY_BUDGET, alone, executor=pool)[0]
     directory = runs.imitation_dir(config, TINY_BUDGET, cluster_results)
-    tiny = budgets.BUDGETS[TINY_BUDGET]
+    tiny = budgets.get_budget(TINY_BUDGET)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
-        client.run(lambda: budgets.BUDGETS.setdefault(TINY_BUDGET, tiny))
         pids = client.run(os.getpid)
-        future = client.get_executor(pure=False).submit(sweeps._imitation_job, config, TINY_BUDGET, str(cluster_results))
+        future = client.get_executor(pure=False).submit(sweeps._imitation_job, config, tiny, str(cluster_results))
         deadline = time.time() + 300
         while not (directory / "checkpoint.pt").exists():
             assert time.time() < deadline and not future.done(), "the run never reached its first checkpoint"

@@ -19,3 +19,37 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     assert p.wall_hours(4) == pytest.approx(p.core_hours / 4)
     assert not trains_source_agent(grids.imitation_config("default", "gail+common", negatives="ta"))
     assert trains_source_agent(grids.imitation_config("default", "gail+gate", negatives="ta"))
+
+
+def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_copy, capsys):
+    """run_all.sh's closing line: env steps of the runs whose final.json was written during the pipeline, over
+    cores × the raw rate; runs finished before it, and runs set aside, count nothing."""
+    import os
+    import time
+
+    from xdimlib.plan import efficiency, main, moved_env_steps
+    from xdimlib.storage import read_json
+
+    finals = sorted(tiny_copy.glob("experts/*/final.json"))
+    assert len(finals) == 2
+    old = time.time() - 3600
+    for f in finals:
+        os.utime(f, (old, old))
+    since = time.time() - 60
+    assert moved_env_steps(tiny_copy, since) == (0, 0)
+    os.utime(finals[0])  # as if trained during the pipeline
+    steps = read_json(finals[0])["steps"]
+    assert moved_env_steps(tiny_copy, since) == (steps, 1)
+    aside = finals[1].parent.with_name(finals[1].parent.name + ".corrupt-1")
+    finals[1].parent.rename(aside)
+    os.utime(aside / "final.json")
+    assert moved_env_steps(tiny_copy, since) == (steps, 1)
+    assert efficiency(50_000, 10.0, 2, 5_000.0) == 0.5
+    main(["--efficiency", "--since", str(since), "--wall", "2", "--cores", "2", "--raw", "1000",
+          "--results", str(tiny_copy)])
+    assert f"{steps:,} env steps moved by 1 run in 2 s" in capsys.readouterr().out
+    main(["--efficiency", "--since", str(time.time() + 60), "--wall", "2", "--cores", "2", "--raw", "1000",
+          "--results", str(tiny_copy)])
+    assert "every run came from the cache" in capsys.readouterr().out
+    main(["--raw-rate"])
+    assert float(capsys.readouterr().out) > 0

@@ -38,10 +38,14 @@ BUDGETS = {
 2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps."""
 
 
-def get_budget(name: str) -> Budget:
-    if name not in BUDGETS:
-        raise ValueError(f"budget must be one of {sorted(BUDGETS)}, got {name!r}")
-    return BUDGETS[name]
+def get_budget(budget: str | Budget) -> Budget:
+    """A preset by name, or a resolved ``Budget`` as it is (what a sweep hands its jobs: a worker elsewhere needs
+    no registry of budgets, nor one registered at run time)."""
+    if isinstance(budget, Budget):
+        return budget
+    if budget not in BUDGETS:
+        raise ValueError(f"budget must be one of {sorted(BUDGETS)}, got {budget!r}")
+    return BUDGETS[budget]
 
 
 def seeds_for(budget: str, seeds: int | None, beyond: bool = False) -> int:

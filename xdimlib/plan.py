@@ -1,20 +1,26 @@
-"""``xdim plan``: what the notebook pipeline costs at a budget on this machine, from its measured throughput.
+"""``xdim plan``: what the notebook pipeline costs at a budget on this machine, from its measured throughput;
+and, after a pipeline, how much of the machine it used (``run_all.sh`` prints it).
 
 The runs are the notebooks' own grids at their default parameters (deduplicated, as the cache shares them);
 the throughput is measured here and now: a short imitation run (SA + TA + discriminator) and a short expert
 training, each on one core.
+
+Pipeline efficiency = env steps moved / wall time / (cores × one core's raw ``mj_step`` rate), the raw rate
+measured as the pipeline starts: ``python -m xdimlib.plan --raw-rate`` before, ``--efficiency`` after.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 
 from . import grids
 from .ail import AILConfig, AILTrainer, trains_source_agent
-from .budgets import get_budget, seeds_for
+from .budgets import get_budget, results_dir, seeds_for
 from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout
 
 EXPERT_JOINTS = (2, 3, 4, 5, 6)
@@ -84,3 +90,60 @@ def print_plans(budgets: tuple[str, ...], cores: tuple[int, ...], rates: dict[st
         walls = ", ".join(f"{n} cores {p.wall_hours(n):,.1f} h" for n in cores)
         print(f"budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
               f"experts), {p.core_hours:,.1f} core-hours; wall time {walls}")
+
+
+def raw_rate(steps: int = 20_000, repeats: int = 3) -> float:
+    """One core's raw ``mj_step`` rate on the 2-joint body (env-steps/s; median of ``repeats``), the bound of
+    the pipeline efficiency."""
+    from .bench import median_rates, raw_mujoco_rate
+
+    return median_rates({"raw": raw_mujoco_rate(2, steps)}, repeats)["raw"]
+
+
+def moved_env_steps(results: str | Path | None, since: float) -> tuple[int, int]:
+    """(env steps, runs) of the expert and imitation runs whose final.json was written at or after ``since``
+    (a Unix time): what a pipeline started then trained. A run resumed from an earlier checkpoint counts whole."""
+    from .storage import CorruptFileError, read_json
+
+    steps = runs = 0
+    for final in Path(results_dir(results)).glob("*/*/final.json"):
+        if final.stat().st_mtime >= since and ".corrupt-" not in final.parent.name:
+            try:
+                record = read_json(final)
+                steps, runs = steps + int(record.get("env_steps", record["steps"])), runs + 1
+            except (CorruptFileError, KeyError, TypeError, ValueError):
+                continue  # a damaged record is named where a table reads it; here it only goes uncounted
+    return steps, runs
+
+
+def efficiency(env_steps: int, wall_s: float, cores: int, raw: float) -> float:
+    """Env steps moved per second over what ``cores`` cores of raw ``mj_step`` would move."""
+    return env_steps / wall_s / (cores * raw)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m xdimlib.plan", description="run_all.sh's pipeline efficiency")
+    p.add_argument("--raw-rate", action="store_true", help="print one core's raw mj_step rate (env-steps/s)")
+    p.add_argument("--efficiency", action="store_true", help="print the pipeline efficiency since --since")
+    p.add_argument("--since", type=float, help="Unix time the pipeline started")
+    p.add_argument("--wall", type=float, help="the pipeline's wall time (s)")
+    p.add_argument("--cores", type=int, help="runs at once (--jobs)")
+    p.add_argument("--raw", type=float, help="the raw rate measured at the start")
+    p.add_argument("--results", help="results folder (default: $XDIM_RESULTS or results/)")
+    args = p.parse_args(argv)
+    if args.raw_rate:
+        print(f"{raw_rate():.0f}")
+    if args.efficiency:
+        steps, runs = moved_env_steps(args.results, args.since)
+        if steps == 0:
+            print("pipeline efficiency: every run came from the cache (no env steps moved)")
+            return
+        wall = max(args.wall, 1.0)  # run_all.sh counts whole seconds
+        rate = steps / wall
+        print(f"pipeline efficiency: {steps:,} env steps moved by {runs} run{'' if runs == 1 else 's'} in {wall:,.0f} s = {rate:,.0f} "
+              f"env-steps/s, over {args.cores} cores × raw mj_step {args.raw:,.0f} env-steps/s (measured at the start): "
+              f"{efficiency(steps, wall, args.cores, args.raw):.2f} (target ≥ 0.5 at the default budget)")
+
+
+if __name__ == "__main__":
+    main()

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from .ail import AILConfig, AILTrainer
-from .budgets import get_budget, results_dir
+from .budgets import Budget, get_budget, results_dir
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 from .envs import StateLayout, check_num_joints
 from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
@@ -42,7 +42,7 @@ IMITATION_FIELDS: Fields = {"method": str, "expert_joints": int, "agent_joints":
 # --- experts and demonstrations ---------------------------------------------------------------------
 
 
-def expert_config(joints: int, seed: int = 0, budget: str = "default") -> ExpertConfig:
+def expert_config(joints: int, seed: int = 0, budget: str | Budget = "default") -> ExpertConfig:
     joints = check_num_joints(joints, "joints")  # also turns numpy integers into int
     return ExpertConfig(joints=joints, seed=int(seed), total_steps=get_budget(budget).expert_steps[joints])
 
@@ -81,7 +81,7 @@ def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes:
     return demos
 
 
-def reference_scores(joints: int, budget: str, results: str | Path | None = None, wait: bool = True,
+def reference_scores(joints: int, budget: str | Budget, results: str | Path | None = None, wait: bool = True,
                      progress: bool = False) -> dict[str, float]:
     """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
     _, final = get_expert(expert_config(joints, 0, budget), results, progress=progress, wait=wait)
@@ -98,21 +98,21 @@ def reference_scores(joints: int, budget: str, results: str | Path | None = None
 class ImitationInputs:
     """What an imitation run needs besides its config: D_SE and the reference scores of TA's body."""
 
-    budget: str
-    """The budget preset of the experts these come from."""
+    budget: Budget
+    """The budget of the experts these come from (final.json records its name)."""
     demos: Demos
     refs: dict[str, float]
 
 
-def imitation_inputs(config: AILConfig, budget: str, results: str | Path | None = None,
+def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source expert's demonstrations and the references of TA's body."""
     demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress,
                                  wait=wait))
-    return ImitationInputs(budget, demos, reference_scores(config.agent_joints, budget, results, wait, progress))
+    return ImitationInputs(get_budget(budget), demos, reference_scores(config.agent_joints, budget, results, wait, progress))
 
 
-def imitation_spec(config: AILConfig, budget: str) -> dict:
+def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     """The full identity of an imitation run: its config, its method's constants (where it has any), the experts
     its inputs come from, the evaluation."""
     settings = config.components.settings()
@@ -122,7 +122,7 @@ def imitation_spec(config: AILConfig, budget: str) -> dict:
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
 
 
-def imitation_dir(config: AILConfig, budget: str, results: str | Path | None = None) -> Path:
+def imitation_dir(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> Path:
     name = f"{config.method}-j{config.expert_joints}to{config.agent_joints}-s{config.seed}"
     return run_dir(results_dir(results), "imitation", name, imitation_spec(config, budget))
 
@@ -162,7 +162,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
         c = config.to_dict()
         return ({**{k: c[k] for k in ("method", "expert_joints", "agent_joints", "insert_slot", "insert_value",
                                       "attention", "action_prior", "negatives", "seed")},
-                 "budget": inputs.budget, **scores,
+                 "budget": inputs.budget.name, **scores,
                  "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"], warn_undefined_ratio),
                  "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"], warn_undefined_ratio),
                  **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, artefacts)
@@ -179,7 +179,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     return final
 
 
-def finished_imitation(config: AILConfig, budget: str, results: str | Path | None = None) -> dict | None:
+def finished_imitation(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> dict | None:
     """The verified final.json of a finished imitation run, or None.
 
     Where its demonstrations are missing or damaged the run cannot be checked against them: None,

@@ -1,7 +1,9 @@
 """Sweeps: many cached runs over any ``concurrent.futures.Executor``, experts first, one progress bar.
 
 Runs are pure functions of their config that write only their own (locked) folder, so a sweep can
-hand them to a local process pool (the default), a thread pool, or Dask's or Ray's executors.
+hand them to a local process pool (the default), a thread pool, or a Dask cluster. Each job is
+self-contained: it carries its config, the resolved ``Budget`` (not a preset's name) and the results
+path, and sets up its own torch threads, so a worker on another machine needs only the package.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from tqdm.auto import tqdm
 
 from . import options
 from .ail import AILConfig
-from .budgets import results_dir
+from .budgets import Budget, get_budget, results_dir
 from .evaluate import baselines
 from .experts import DEMO_EPISODES, ExpertConfig
 from .runs import (expert_config, expert_dir, finished_imitation, get_demos, get_expert,
@@ -40,7 +42,7 @@ def _expert_job(config: ExpertConfig, results: str) -> None:
     get_demos(config, results, progress=False)
 
 
-def _imitation_job(config: AILConfig, budget: str, results: str) -> dict:
+def _imitation_job(config: AILConfig, budget: Budget, results: str) -> dict:
     _init_worker()
     # no stderr line for an undefined ratio (a weak quick-budget expert): the sweep's tables mark it and say why
     return run_imitation(config, imitation_inputs(config, budget, results, progress=False), results, progress=False,
@@ -97,7 +99,7 @@ def _jobs(jobs: int | None) -> int:
     return default_jobs() if jobs is None else options.jobs(jobs)
 
 
-def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None = None, jobs: int | None = None,
+def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Path | None = None, jobs: int | None = None,
               executor: Executor | None = None, scheduler: str | None = None) -> list[dict]:
     """Run imitation configs (cached) over an Executor, experts first; one progress bar for the sweep.
 
@@ -107,25 +109,25 @@ def run_sweep(configs: list[AILConfig], budget: str, results: str | Path | None 
     """
     for c in configs:
         c.validate()  # every config is checked before anything trains
-    results, jobs = str(results_dir(results)), _jobs(jobs)
+    results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
     experts = [j for j in sorted({j for c in configs for j in (c.expert_joints, c.agent_joints)})
                if not _demos_ready(expert_config(j, 0, budget), results)]
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
     phases = [[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
               [(_imitation_job, (c, budget, results)) for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
-        execute(phases, jobs, executor or cluster, f"sweep ({budget})")
+        execute(phases, jobs, executor or cluster, f"sweep ({budget.name})")
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
 
 
-def experts_table(budget: str, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
+def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
                   jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None) -> pd.DataFrame:
     """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
-    results, jobs = str(results_dir(results)), _jobs(jobs)
+    results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
     phase = [(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
              if not _demos_ready(expert_config(j, 0, budget), results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
-        execute([phase], jobs, executor or cluster, f"experts ({budget})")
+        execute([phase], jobs, executor or cluster, f"experts ({budget.name})")
     rows = []
     for j in joints:
         directory, final = get_expert(expert_config(j, 0, budget), results, progress=False)
