@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # xdimlib's one entry point. Sets up .venv from requirements.lock on first use, then:
 #   ./run_all.sh --test                     the test suite (what CI runs)
-#   ./run_all.sh --quick|--default|--paper  the notebook pipeline at that budget [--jobs N] [--only NAME]
+#   ./run_all.sh --quick|--default|--paper  the notebook pipeline at that budget [--jobs N] [--seeds N] [--only NAME]
 #                                           [--scheduler local|tcp://HOST:8786] (runs on a Dask cluster)
 #   ./run_all.sh --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]
 #                                           JupyterLab on notebooks/ with the project kernel, on 127.0.0.1:8888
@@ -51,17 +51,18 @@ run_tests() {
 
 run_pipeline() {
   local budget=$1; shift
-  local jobs="" only="" scheduler=""
+  local jobs="" seeds="" only="" scheduler=""
   while [[ $# -gt 0 ]]; do
     case $1 in
       --jobs) [[ $# -ge 2 ]] || die "--jobs needs a number"; jobs=$2; shift 2 ;;
+      --seeds) [[ $# -ge 2 ]] || die "--seeds needs a number"; seeds=$2; shift 2 ;;
       --only) [[ $# -ge 2 ]] || die "--only needs a notebook name"; only=$2; shift 2 ;;
       --scheduler) [[ $# -ge 2 ]] || die "--scheduler needs 'local' or an address"; scheduler=$2; shift 2 ;;
       *) die "unknown option for --$budget: $1" ;;
     esac
   done
   setup
-  "$PY" -m xdimlib.options --budget "$budget" ${jobs:+--jobs "$jobs"} ${scheduler:+--scheduler "$scheduler"} || exit 2
+  "$PY" -m xdimlib.options --budget "$budget" ${jobs:+--jobs "$jobs"} ${seeds:+--seeds "$seeds"} ${scheduler:+--scheduler "$scheduler"} || exit 2
   [[ -z $only || -f notebooks/$only.ipynb ]] || die "--only: no notebook named $only in notebooks/"
   local figures=$ROOT/figures
   [[ $budget == quick ]] && figures=$ROOT/figures/quick
@@ -81,6 +82,7 @@ run_pipeline() {
     echo "run_all.sh: [$budget] $name"
     local args=(-p budget "$budget" -p figures_dir "$figures")
     [[ -n $jobs ]] && args+=(-p jobs "$jobs")
+    [[ -n $seeds ]] && args+=(-p seeds "$seeds")  # seeds per row, a parameter of every notebook
     [[ -n $scheduler ]] && args+=(-p scheduler "$scheduler")
     if ! "$PY" -m papermill --no-progress-bar -k "$KERNEL" "${args[@]}" "$nb" "$executed/$name.ipynb" \
         > "$executed/$name.log" 2>&1; then
@@ -135,5 +137,5 @@ case ${1:-} in
   --test) shift; run_tests "$@" ;;
   --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "$@" ;;
   --lab) shift; run_lab "$@" ;;
-  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--only NAME] [--scheduler local|ADDRESS] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
+  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--seeds N] [--only NAME] [--scheduler local|ADDRESS] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
 esac

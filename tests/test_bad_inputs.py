@@ -95,7 +95,9 @@ RUN_ALL_CASES = [
     ("--quick --jobs", ["--jobs needs a number"]),
     ("--quick --only nope", ["--only", "nope"]),
     ("--quick --only", ["--only needs a notebook name"]),
-    ("--quick --seeds 3", ["unknown option", "--seeds"]),
+    ("--quick --seeds 0", ["--seeds", "got 0"]),
+    ("--quick --seeds", ["--seeds needs a number"]),
+    ("--quick --bogus 3", ["unknown option", "--bogus"]),
     ("--default --scheduler http://host", ["--scheduler", "'http://host'", "tcp://HOST:8786"]),
     ("--bogus", ["usage"]),
 ]

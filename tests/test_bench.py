@@ -11,6 +11,7 @@ def test_bench_envs_reports_all_five_rates(capsys):
     print_envs(rates, 4)
     out = capsys.readouterr().out
     assert "ratio batched / gymnasium SyncVectorEnv" in out and "ratio batched / raw mj_step" in out
+    assert "ratio single / gymnasium Reacher-v5" in out
 
 
 @pytest.mark.slow
@@ -25,3 +26,14 @@ def test_bench_ppo_and_ail_report_ratios(capsys):
     assert "expert settings:" in out and "ratio to raw mj_step" in out and "per env step, imitation / PPO" in out
     assert ail["agents"] == 2 and "per agent:" in out and "to Stable-Baselines3's PPO" in out
     assert ppo["Stable-Baselines3 PPO (8 envs)"] > 0
+
+
+@pytest.mark.slow
+def test_bench_cluster_times_one_and_two_workers(capsys):
+    from xdimlib.bench import bench_cluster, print_cluster
+
+    rates = bench_cluster(tasks=2, steps=3200, repeats=1)
+    assert set(rates) == {1, 2} and all(r > 0 for r in rates.values())
+    print_cluster(rates)
+    out = capsys.readouterr().out
+    assert "LocalCluster, 2 workers" in out and "ratio 2 workers / 1 worker" in out

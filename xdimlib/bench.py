@@ -13,7 +13,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv
+from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv, StateLayout
 
 
 def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
@@ -169,14 +169,10 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
     on what the demos contain.
     """
     from .ail import AILConfig, AILTrainer
-    from .envs import StateLayout
     from .ppo import PPO, PPOConfig
 
     config = AILConfig(method=method, steps=steps)
-    rng = np.random.default_rng(0)
-    L = config.expert_joints
-    obs = rng.normal(size=(100, EPISODE_STEPS, StateLayout(L).dim)).astype(np.float32)
-    actions = rng.uniform(-1, 1, size=(100, EPISODE_STEPS, L)).astype(np.float32)
+    obs, actions = _synthetic_demos(config.expert_joints)
 
     agents = {"n": 1}
 
@@ -207,3 +203,60 @@ def print_ail(rates: dict[str, float], method: str) -> None:
     note = "; above 1 only by noise: run it alone" if ratio > 1 else ""
     print(f"per env step, imitation / PPO: {ratio:.2f} (the discriminator's cost {max(1 - ratio, 0):.0%}; target ≤ 30%"
           f"{note}); per agent: {ratio / agents:.2f} ({agents} agent(s) learning at once)")
+
+
+def _synthetic_demos(expert_joints: int, episodes: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    """Random states and actions in an expert's layout: throughput does not depend on what demos contain."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(episodes, EPISODE_STEPS, StateLayout(expert_joints).dim)).astype(np.float32)
+    return obs, rng.uniform(-1, 1, size=(episodes, EPISODE_STEPS, expert_joints)).astype(np.float32)
+
+
+def cluster_task(method: str, negatives: str, steps: int, seed: int) -> int:
+    """One imitation run of ``steps`` on synthetic demos in a worker (one torch thread); its env steps."""
+    import torch
+
+    from .ail import AILConfig, AILTrainer
+
+    torch.set_num_threads(1)
+    config = AILConfig(method=method, negatives=negatives, steps=steps, seed=seed)
+    obs, actions = _synthetic_demos(config.expert_joints)
+    trainer = AILTrainer(config, obs, obs, actions)
+    while trainer.steps < steps:
+        trainer.iterate()
+    return trainer.env_steps
+
+
+def bench_cluster(tasks: int = 8, steps: int = 32_000, repeats: int = 3, workers: tuple[int, ...] = (1, 2),
+                  method: str = "gail+common", negatives: str = "ta") -> dict[int, float]:
+    """Env-steps/s of one sweep of ``tasks`` imitation runs on a Dask ``LocalCluster`` of each worker count
+    (single-threaded worker processes), the clusters started and warmed up first and their sweeps timed
+    round-robin (median of ``repeats``): what the cluster adds on top of the runs, start-up aside."""
+    from distributed import Client, LocalCluster
+
+    clusters = {w: LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0")
+                for w in workers}  # (":0": a free port each; with none, the second cluster warns that 8787 is taken)
+    clients = {w: Client(c) for w, c in clusters.items()}
+    try:
+        for w, client in clients.items():  # imports and first-call costs, on every worker
+            client.gather(client.map(cluster_task, [method] * w, [negatives] * w, [3200] * w, range(w), pure=False))
+
+        def sweep(client: Client) -> Callable[[], int]:
+            def run() -> int:
+                futures = client.map(cluster_task, [method] * tasks, [negatives] * tasks, [steps] * tasks,
+                                     range(tasks), pure=False)
+                return sum(client.gather(futures))
+            return run
+        return median_rates({w: sweep(client) for w, client in clients.items()}, repeats)
+    finally:
+        for w in workers:
+            clients[w].close()
+            clusters[w].close()
+
+
+def print_cluster(rates: dict[int, float]) -> None:
+    for w, rate in rates.items():
+        print(f"LocalCluster, {w} worker{'s' if w > 1 else ''}  {rate:>10,.0f} env-steps/s")
+    if 1 in rates and 2 in rates:
+        print(f"ratio 2 workers / 1 worker: {rates[2] / rates[1]:.2f}x  (target ≥ 1.8x; run it alone: the two "
+              "workers need both cores)")

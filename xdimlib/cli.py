@@ -57,6 +57,13 @@ def _bench_ppo(args: argparse.Namespace) -> None:
     print_ppo(bench_ppo(args.joints, args.steps, args.repeats, vs_sb3=args.vs == "sb3"))
 
 
+def _bench_cluster(args: argparse.Namespace) -> None:
+    from .bench import bench_cluster, print_cluster
+    print(f"xdim bench cluster: {args.tasks} runs of {args.steps:,} env steps (gail+common, TA negatives, synthetic "
+          f"demos) per sweep, median of {args.repeats} sweeps, clusters started beforehand")
+    print_cluster(bench_cluster(args.tasks, args.steps, args.repeats))
+
+
 def _bench_ail(args: argparse.Namespace) -> None:
     from .bench import bench_ail, print_ail
     print(f"xdim bench ail: {args.method}, {args.steps:,} env steps per agent, median of {args.repeats} repeats")
@@ -279,6 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
     ail.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping")
     _add_bench_args(ail, 192_000, 3)
     ail.set_defaults(func=_bench_ail)
+    cluster = bench_sub.add_parser("cluster", help="a sweep's env-steps/s on a Dask LocalCluster of 1 and of 2 workers")
+    cluster.add_argument("--tasks", type=rule(lambda v, n: options.positive_int(v, n, 1000), "--tasks"), default=8)
+    _add_bench_args(cluster, 32_000, 3)
+    cluster.set_defaults(func=_bench_cluster)
 
     expert = sub.add_parser("train-expert", help="train (or reuse from the cache) a PPO expert with the true reward")
     _add_expert_args(expert)

@@ -170,10 +170,11 @@ def notebook_parameters(**values: object) -> dict[str, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Check ``run_all.sh``'s pipeline flags: ``--budget``, ``--jobs``, ``--scheduler``."""
+    """Check ``run_all.sh``'s pipeline flags: ``--budget``, ``--jobs``, ``--seeds``, ``--scheduler``."""
     parser = argparse.ArgumentParser(prog="run_all.sh", add_help=False)
     parser.add_argument("--budget", type=str)
     parser.add_argument("--jobs", type=str)
+    parser.add_argument("--seeds", type=str)
     parser.add_argument("--scheduler", type=str)
     args = parser.parse_args(argv)
     try:
@@ -181,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
             budget(args.budget, "--budget")
         if args.jobs is not None:
             jobs(args.jobs, "--jobs")
+        if args.seeds is not None:
+            seeds(args.seeds, "--seeds")
         if args.scheduler is not None:
             scheduler(args.scheduler, "--scheduler")
     except OptionError as err:
