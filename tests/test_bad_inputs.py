@@ -62,6 +62,7 @@ CLI_CASES = [
     ("bench ppo --repeats x", ["--repeats", "'x'"]),
     ("bench ail --method nope", ["--method", "'nope'"]),
     ("bench ail --steps 0", ["--steps", "got 0"]),
+    ("bench cluster --tasks 0", ["--tasks", "got 0"]),
     ("bench", ["required", "bench"]),
     ("check-figures --dir /nonexistent/figures", ["--dir", "does not exist"]),
     ("plan --cores 0", ["--cores", "got 0"]),
