@@ -74,6 +74,19 @@ def test_table5_labels_every_beyond_the_paper_setting():
     assert [r["negatives"] for r in rows] == ["sa", "ta", "—"]  # GWIL has no discriminator
 
 
+def test_table5_runs_lists_every_run_under_its_rows_label(tmp_path):
+    runs = pd.concat([_runs(expert_joints=3, agent_joints=2, insert_value="on-manifold", negatives="ta")
+                      .assign(method="gail+shaping"),
+                      _runs(expert_joints=3, agent_joints=2, insert_value="0.0").assign(method="gwil+raw")])
+    frame = tables.table5_runs(runs)
+    assert len(frame) == 6 and list(frame.columns) == ["row", "c", "seed", "r_z", "final distance", "success"]
+    assert list(frame["row"]) == ["GAIL+StateShaping (beyond paper), ta negatives, on-manifold shaping, 3 → 2 joints"] * 3 \
+        + ["GWIL [Fickinger+] (beyond paper), 3 → 2 joints"] * 3
+    assert list(frame["seed"]) == [0, 1, 2, 0, 1, 2] and list(frame["r_z"]) == list((runs["ta_ret"] + 12) / 8)
+    tables.write_frame(frame, tmp_path, "table5_runs", "06_table5_beyond_paper", "quick", "every run")
+    assert (tmp_path / "table5_runs.md").read_text().count("\n| GWIL") == 3
+
+
 def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):
     # a weak (quick-budget) expert that does not beat the zero-action policy: eq. (15) against it is undefined
     refs = {**REFS, "expert": -13.0}

@@ -213,18 +213,32 @@ def table4_paper(row: dict) -> tuple[float | None, float | None]:
     return _paper_of(row, {})
 
 
+TABLE5_KEYS = ["method", "negatives", "insert_value", "expert_joints", "agent_joints", "action_prior"]
+
+
+def _table5_label(r: dict) -> str:
+    value = ", on-manifold shaping" if r["insert_value"] == "on-manifold" else ""
+    beyond = r["negatives"] != "sa" or bool(value)
+    negatives = f", {r['negatives']} negatives" if r["negatives"] != "—" else ""
+    return f"{method_label(r['method'], beyond)}{negatives}{value}, {r['expert_joints']} → {r['agent_joints']} joints"
+
+
 def table5_rows(df: pd.DataFrame, refs_by_joints: dict[int, dict[str, float]]) -> list[dict]:
     """Table V (beyond the paper): one row per (method, negatives, inserted value, L, M, action prior);
     baselines for every agent body. The paper has no such rows: its columns stay empty."""
-    def label(r: dict) -> str:
-        value = ", on-manifold shaping" if r["insert_value"] == "on-manifold" else ""
-        beyond = r["negatives"] != "sa" or bool(value)
-        negatives = f", {r['negatives']} negatives" if r["negatives"] != "—" else ""
-        return (f"{method_label(r['method'], beyond)}{negatives}{value}, "
-                f"{r['expert_joints']} → {r['agent_joints']} joints")
     rows = [r for m in sorted(refs_by_joints) for r in baseline_rows(refs_by_joints[m], m)]
-    return rows + _rows(df, ["method", "negatives", "insert_value", "expert_joints", "agent_joints", "action_prior"],
-                        label, lambda r: None)
+    return rows + _rows(df, TABLE5_KEYS, _table5_label, lambda r: None)
+
+
+def table5_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """Every run behind Table V, one line each: its row (labelled as in the table), c, seed, r_z (the
+    zero-action ratio), final distance and success, so each mean's spread can be read seed by seed."""
+    runs = df.sort_values(["expert_joints", "agent_joints", "method", "negatives", "action_prior", "seed"])
+    records = [{**r, "negatives": r["negatives"] if adversarial(r["method"]) else "—"} for r in runs.to_dict("records")]
+    return pd.DataFrame({"row": [_table5_label(r) for r in records], "c": runs["action_prior"].to_numpy(),
+                         "seed": runs["seed"].to_numpy(), "r_z": runs["ratio_zero"].to_numpy(),
+                         "final distance": runs["ta_final_distance"].to_numpy(),
+                         "success": runs["ta_success_rate"].to_numpy()})
 
 
 def table5_paper(row: dict) -> tuple[float | None, float | None]:
