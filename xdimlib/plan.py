@@ -134,15 +134,19 @@ def main(argv: list[str] | None = None) -> None:
     if args.raw_rate:
         print(f"{raw_rate():.0f}")
     if args.efficiency:
+        missing = [f"--{k}" for k in ("since", "wall", "cores", "raw") if getattr(args, k) is None]
+        if missing:
+            p.error(f"--efficiency needs {', '.join(missing)}")
         steps, runs = moved_env_steps(args.results, args.since)
         if steps == 0:
             print("pipeline efficiency: every run came from the cache (no env steps moved)")
             return
         wall = max(args.wall, 1.0)  # run_all.sh counts whole seconds
         rate = steps / wall
-        print(f"pipeline efficiency: {steps:,} env steps moved by {runs} run{'' if runs == 1 else 's'} in {wall:,.0f} s = {rate:,.0f} "
-              f"env-steps/s, over {args.cores} cores × raw mj_step {args.raw:,.0f} env-steps/s (measured at the start): "
-              f"{efficiency(steps, wall, args.cores, args.raw):.2f} (target ≥ 0.5 at the default budget)")
+        runs_word = "run" if runs == 1 else "runs"
+        print(f"pipeline efficiency: {steps:,} env steps moved by {runs} {runs_word} in {wall:,.0f} s = {rate:,.0f} "
+              f"env-steps/s, over {args.cores} cores × raw mj_step {args.raw:,.0f} env-steps/s (measured at the "
+              f"start): {efficiency(steps, wall, args.cores, args.raw):.2f} (target ≥ 0.5 at the default budget)")
 
 
 if __name__ == "__main__":
