@@ -102,7 +102,8 @@ def raw_rate(steps: int = 20_000, repeats: int = 3) -> float:
 
 def moved_env_steps(results: str | Path | None, since: float) -> tuple[int, int]:
     """(env steps, runs) of the expert and imitation runs whose final.json was written at or after ``since``
-    (a Unix time): what a pipeline started then trained. A run resumed from an earlier checkpoint counts whole."""
+    (a Unix time): what a pipeline started then trained. A run resumed from an earlier checkpoint counts whole, and
+    so does one another process finished in the same store meanwhile."""
     from .storage import CorruptFileError, read_json
 
     steps = runs = 0
