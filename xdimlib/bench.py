@@ -172,7 +172,7 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
     from .ppo import PPO, PPOConfig
 
     config = AILConfig(method=method, steps=steps)
-    obs, actions = _synthetic_demos(config.expert_joints)
+    obs, actions = synthetic_demos(config.expert_joints)
 
     agents = {"n": 1}
 
@@ -205,7 +205,7 @@ def print_ail(rates: dict[str, float], method: str) -> None:
           f"{note}); per agent: {ratio / agents:.2f} ({agents} agent(s) learning at once)")
 
 
-def _synthetic_demos(expert_joints: int, episodes: int = 100) -> tuple[np.ndarray, np.ndarray]:
+def synthetic_demos(expert_joints: int, episodes: int = 100) -> tuple[np.ndarray, np.ndarray]:
     """Random states and actions in an expert's layout: throughput does not depend on what demos contain."""
     rng = np.random.default_rng(0)
     obs = rng.normal(size=(episodes, EPISODE_STEPS, StateLayout(expert_joints).dim)).astype(np.float32)
@@ -220,7 +220,7 @@ def cluster_task(method: str, negatives: str, steps: int, seed: int) -> int:
 
     torch.set_num_threads(1)
     config = AILConfig(method=method, negatives=negatives, steps=steps, seed=seed)
-    obs, actions = _synthetic_demos(config.expert_joints)
+    obs, actions = synthetic_demos(config.expert_joints)
     trainer = AILTrainer(config, obs, obs, actions)
     while trainer.steps < steps:
         trainer.iterate()

@@ -16,12 +16,10 @@ import dataclasses
 import time
 from pathlib import Path
 
-import numpy as np
-
 from . import grids
 from .ail import AILConfig, AILTrainer, trains_source_agent
 from .budgets import get_budget, results_dir, seeds_for
-from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout
+from .envs import BatchedReacherEnv
 
 EXPERT_JOINTS = (2, 3, 4, 5, 6)
 """The bodies notebook 00 trains experts for."""
@@ -41,13 +39,12 @@ def measure_rates(steps: int = 12_800) -> dict[str, float]:
     """Env steps per second of one core: an imitation run (both agents' steps) and an expert's PPO."""
     import torch
 
+    from .bench import synthetic_demos
     from .experts import EXPERT_PPO
     from .ppo import PPO
 
     torch.set_num_threads(1)
-    rng = np.random.default_rng(0)
-    obs = rng.normal(size=(100, EPISODE_STEPS, StateLayout(3).dim)).astype(np.float32)
-    actions = rng.uniform(-1, 1, size=(100, EPISODE_STEPS, 3)).astype(np.float32)
+    obs, actions = synthetic_demos(3)
     trainer = AILTrainer(AILConfig(method="gail+shaping", steps=steps), obs, obs, actions)
     start = time.perf_counter()
     while trainer.steps < steps:

@@ -144,11 +144,16 @@ def read_table_csv(path: str | Path) -> pd.DataFrame:
     return pd.read_csv(path, comment="#")
 
 
+def _shown_negatives(r: dict) -> str:
+    """A row's negatives as tables show them: none ('—') for a method without a discriminator (GWIL)."""
+    return r["negatives"] if adversarial(r["method"]) else "—"
+
+
 def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper_key: Callable[[dict], object]) -> list[dict]:
     rows = summarise(df, keys).to_dict("records")
     for r in rows:
-        if "method" in r and not adversarial(r["method"]):
-            r["negatives"] = "—"  # no discriminator, no negatives (GWIL)
+        if "method" in r:
+            r["negatives"] = _shown_negatives(r)
         r["label"], r["paper_key"] = label(r), paper_key(r)
     return rows
 
@@ -234,7 +239,7 @@ def table5_runs(df: pd.DataFrame) -> pd.DataFrame:
     """Every run behind Table V, one line each: its row (labelled as in the table), c, seed, r_z (the
     zero-action ratio), final distance and success, so each mean's spread can be read seed by seed."""
     runs = df.sort_values(["expert_joints", "agent_joints", "method", "negatives", "action_prior", "seed"])
-    records = [{**r, "negatives": r["negatives"] if adversarial(r["method"]) else "—"} for r in runs.to_dict("records")]
+    records = [{**r, "negatives": _shown_negatives(r)} for r in runs.to_dict("records")]
     return pd.DataFrame({"row": [_table5_label(r) for r in records], "c": runs["action_prior"].to_numpy(),
                          "seed": runs["seed"].to_numpy(), "r_z": runs["ratio_zero"].to_numpy(),
                          "final distance": runs["ta_final_distance"].to_numpy(),
