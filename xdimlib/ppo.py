@@ -320,11 +320,12 @@ class PPO:
         b_adv = torch.from_numpy(adv.reshape(-1)).float()
         b_ret = torch.from_numpy(ret.reshape(-1)).float()
         n = obs.shape[0]
+        x_all = self.agent.normalize(obs)  # the statistics change only between rollouts
         for _ in range(c.update_epochs):
             perm = torch.randperm(n, generator=self.generator)
             for start in range(0, n - c.minibatch_size + 1, c.minibatch_size):
                 mb = perm[start:start + c.minibatch_size]
-                x = self.agent.normalize(obs[mb])
+                x = x_all[mb]
                 ratio = (gaussian_log_prob(self.agent.actor(x), self.agent.log_std, b_act[mb]) - b_logp[mb]).exp()
                 a = b_adv[mb]
                 a = (a - a.mean()) / (a.std() + 1e-8)
