@@ -301,6 +301,36 @@ def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
     assert not {id(p) for p in disc.optimizer.param_groups[0]["params"]} & {id(ex.gate)}
 
 
+def test_lean_gate_keeps_what_tells_the_expert_apart_and_shuts_the_rest(rng, monkeypatch):
+    """SE apart from SA on the fingertip x only; SA and TA alike but for the inserted joint: the lean gate keeps
+    x_f open, shuts the inserted joint and the dims that tell SE from SA nothing; the discriminator's loss
+    moves neither the gate nor the probe. (A dearer open dim than the method's, so that 100 iterations do it.)"""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    config = AILConfig(method="gail+lean-gate", negatives="sa+ta", insert_value="on-manifold")
+    L = StateLayout(3)
+    x_f = L.names.index("x_f")
+    demos = rng.normal(size=(400, 15)).astype(np.float32)
+    demos[:, x_f] += 3.0
+    disc = Discriminator(config, demos)
+    ex = disc.extractor
+    common = rng.normal(size=(400, 6)).astype(np.float32)
+    sa_obs = np.concatenate([rng.normal(size=(400, 9)).astype(np.float32), common], -1)
+    ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common], -1)
+    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(100):
+        row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    inserted = [f"gate[{n}]" for n in np.array(L.names)[L.joint(1)]]
+    idle = [f"gate[{n}]" for n in ("y_f", "x_t", "y_t", "cos θ2", "θ̇3")]
+    assert max(row[k] for k in inserted + idle) < 0.5 < row["gate[x_f]"]
+    assert row["gate_probe_loss"] < 1.0  # it tells SE from SA (2 ln 2 ≈ 1.39 at chance)
+    before = [p.detach().clone() for p in (ex.gate, *ex.probe.parameters())]
+    disc.logits(torch.randn(8, 15), torch.randn(8, 15), torch.zeros(8), "ta").sum().backward()
+    disc.optimizer.step()
+    for p, q in zip((ex.gate, *ex.probe.parameters()), before):
+        torch.testing.assert_close(p.detach(), q)
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

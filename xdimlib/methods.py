@@ -348,13 +348,19 @@ class Gate(Shaping):
             d_ta = self.domain(grad_reverse(self.gated(x_ta[i_ta], g)))
             per_dim = (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa), reduction="none")
                        + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta), reduction="none")).mean(0)
-            loss = per_dim.sum() + self.KEEP_PRICE * (1 - g).sum()
+            paid, paid_metrics = self.price(g, x_sa[i_sa], generator)
+            loss = per_dim.sum() + paid
             self.gate_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.gate_optimizer.step()
         g = torch.sigmoid(self.gate.detach())
-        return {"gate_domain_loss": per_dim.mean().item(),
+        return {"gate_domain_loss": per_dim.mean().item(), **paid_metrics,
                 **{f"gate[{n}]": float(v) for n, v in zip(self.input_names(), g)}}
+
+    def price(self, g: torch.Tensor, x_sa: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+        """What the gates g pay besides their classifiers' loss, given a batch of SA's standardised next
+        states: ``KEEP_PRICE`` per closed dim."""
+        return self.KEEP_PRICE * (1 - g).sum(), {}
 
     def get_extra_state(self) -> dict:
         return {"shaper": self.shaper.rng_state(), "noise": self.noise.get_state(),
@@ -364,6 +370,40 @@ class Gate(Shaping):
         self.shaper.set_rng_state(state["shaper"])
         self.noise.set_state(state["noise"])
         self.gate_optimizer.load_state_dict(state["optimizer"])
+
+
+class LeanGate(Gate):
+    """Beyond the paper: the learned gate with the opposite price, a test of what the states alone can tell.
+
+    Besides the per-dim SA-vs-TA classifiers, a probe (two FC layers) learns SE's from SA's next states
+    through the soft gates; the gates are trained to help it and pay ``OPEN_PRICE`` for each open dim.
+    So a dim stays open only where it adds to what tells the expert from a learner of its own body, and
+    of dims that carry the same behaviour twice (the joint angles and the fingertip they place) the fewer
+    are kept; the per-dim test still shuts what tells the two bodies apart."""
+
+    name, label = "lean-gate", "{head}+StateShaping+lean gate"
+    SETTINGS = ("OPEN_PRICE", "GATE_INIT", "GATE_LR")
+    OPEN_PRICE = 0.02
+    """The price of an open dim in the gates' loss, against the probe's loss (nats)."""
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+        super().__init__(config, demos_obs)
+        self.demo_states = self.norm(torch.as_tensor(flat_states(demos_obs)).float())
+        self.probe = mlp(len(self.input_names()), config.disc.hidden, 1)
+        self.gate_optimizer = torch.optim.Adam([self.gate, *self.domain.parameters(), *self.probe.parameters()],
+                                               lr=self.GATE_LR)
+
+    def discriminator_parameters(self) -> list[nn.Parameter]:
+        return [p for n, p in self.named_parameters() if not n.startswith(("gate", "domain", "probe"))]
+
+    def price(self, g: torch.Tensor, x_sa: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+        """The probe's SE-vs-SA loss through the soft gates + ``OPEN_PRICE`` per open dim."""
+        i_se = torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)
+        p_se = self.probe(self.gated(self.demo_states[i_se], g)).squeeze(-1)
+        p_sa = self.probe(self.gated(x_sa, g)).squeeze(-1)
+        probe = (F.binary_cross_entropy_with_logits(p_se, torch.ones_like(p_se))
+                 + F.binary_cross_entropy_with_logits(p_sa, torch.zeros_like(p_sa)))
+        return probe + self.OPEN_PRICE * g.sum(), {"gate_probe_loss": probe.item()}
 
 
 class CCA(FeatureExtractor):
@@ -623,7 +663,7 @@ class Mmd(Aligner):
 
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
-                                                  "common": Common, "gate": Gate, "cca-aligned": AlignedCCA,
+                                                  "common": Common, "gate": Gate, "lean-gate": LeanGate, "cca-aligned": AlignedCCA,
                                                   "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
