@@ -41,3 +41,13 @@ def test_learning_curves_group_by_joint_pair(tmp_path, monkeypatch):
     np.testing.assert_allclose(line.get_xdata(), [0, 100, 200])
     np.testing.assert_allclose(line.get_ydata(), [(-15.0 + s / 50 + 12) / 8 for s in (0, 100, 200)])
     np.testing.assert_allclose(distance.get_lines()[1].get_ydata(), [0.2, 0.15, 0.1])
+
+
+def test_a_figure_drawn_again_is_the_same_file_byte_for_byte(tmp_path):
+    """Both formats, so that a rerun from the cache leaves the committed figures as they are (no timestamp in the PDF)."""
+    first = plots.learning_curves(_curves(), tmp_path / "a", "04_table4_joint_counts", "quick", "curves",
+                                  ("method", "expert_joints", "agent_joints"))
+    second = plots.learning_curves(_curves(), tmp_path / "b", "04_table4_joint_counts", "quick", "curves",
+                                   ("method", "expert_joints", "agent_joints"))
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
+    assert b"CreationDate" not in first[1].read_bytes()
