@@ -1,7 +1,7 @@
 """Fault injection: an imitation run SIGKILLed anywhere resumes to the uninterrupted result, bit for bit.
 
-Each case runs ``python -m xdimlib imitate`` into a fresh results folder (holding a copy of the reference's
-experts, so that only the imitation run is trained), kills it, checks what the kill left (the last
+Each case runs ``xdim imitate`` at the tests' tiny budget into a fresh results folder (holding a copy of the
+test session's tiny experts, so that only the imitation run is trained), kills it, checks what the kill left (the last
 checkpoint before it, the complete metrics rows, nothing moved aside), reruns the same command and compares
 the result with the uninterrupted run's. Kills inside a write come from a wrapper (``DIE_IN_WRITE``) that
 lets the k-th write of one file land in part and then SIGKILLs its own process; the library knows nothing
@@ -11,6 +11,7 @@ of it. The kill points are drawn with ``np.random.default_rng(0)``.
 from __future__ import annotations
 
 import dataclasses
+import os
 import shutil
 import subprocess
 import sys
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import TINY_BUDGET
 from xdimlib.storage import load_checkpoint, read_json
 
 pytestmark = pytest.mark.slow
@@ -30,12 +32,24 @@ ITERATION = 3_200
 ITERATIONS = 4
 CHECKPOINTED = 3
 """checkpoint.pt is saved after each of the first three iterations (every 12 800 // 5 steps), not after the last."""
-COMMAND = ["imitate", "--budget", "quick", "--method", "gail+common", "--steps", str(ITERATIONS * ITERATION)]
+COMMAND = ["imitate", "--budget", TINY_BUDGET, "--method", "gail+common", "--steps", str(ITERATIONS * ITERATION)]
+TESTS = Path(__file__).parent
 TIMING = "steps_per_s"
 """The one metrics column that depends on the machine's speed."""
 
+XDIM = '''
+"""python -m xdimlib ARGS, with the tests' tiny budget known (tests/ is on PYTHONPATH). Usage: xdim.py ARGS..."""
+import sys
+
+from conftest import register_tiny_budget
+from xdimlib.cli import main
+
+register_tiny_budget()
+sys.exit(main(sys.argv[1:]))
+'''
+
 DIE_IN_WRITE = '''
-"""python -m xdimlib ARGS, but the CALL-th write of the run file NAME lands only in part (FRACTION of the bytes
+"""xdim.py ARGS, but the CALL-th write of the run file NAME lands only in part (FRACTION of the bytes
 it adds) and the process then SIGKILLs itself, as a crash in the middle of that write would leave it.
 Usage: die_in_write.py NAME CALL FRACTION ARGS..."""
 import os
@@ -43,8 +57,11 @@ import signal
 import sys
 from pathlib import Path
 
+from conftest import register_tiny_budget
 from xdimlib import storage
 from xdimlib.cli import main
+
+register_tiny_budget()
 
 name, call, fraction, argv = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4:]
 calls = {"n": 0}
@@ -120,11 +137,20 @@ def kill_plan(rng: np.random.Generator) -> dict[str, list[Kill]]:
 PLAN = kill_plan(np.random.default_rng(0))
 
 
+def _script(out: Path, name: str, text: str) -> str:
+    """A wrapper script written beside the results folder OUT; its path."""
+    path = out.parent / name
+    path.write_text(text)
+    return str(path)
+
+
 def _start(args: list[str], out: Path, log: str) -> subprocess.Popen:
-    """``python ARGS imitate ... --out OUT`` started, its output in ``<log>.out`` and ``<log>.err`` beside OUT."""
+    """``python ARGS imitate ... --out OUT`` started with tests/ on PYTHONPATH, its output in ``<log>.out`` and
+    ``<log>.err`` beside OUT."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")]))}
     with open(out.parent / f"{log}.out", "w") as stdout, open(out.parent / f"{log}.err", "w") as stderr:
         return subprocess.Popen([sys.executable, *args, *COMMAND, "--out", str(out)], stdout=stdout, stderr=stderr,
-                                cwd=out.parent)
+                                cwd=out.parent, env=env)
 
 
 def _finish(proc: subprocess.Popen, out: Path, log: str) -> str:
@@ -187,10 +213,10 @@ class Reference:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Reference:
-    """The uninterrupted run, trained once for every case (its first call trains the quick experts too)."""
-    out = tmp_path_factory.mktemp("reference") / "results"
-    _finish(_start(["-m", "xdimlib"], out, "reference"), out, "reference")
+def reference(tiny_results, tmp_path_factory) -> Reference:
+    """The uninterrupted run, trained once for every case, on the test session's tiny experts."""
+    out = Path(shutil.copytree(tiny_results, tmp_path_factory.mktemp("reference") / "results"))
+    _finish(_start([_script(out, "xdim.py", XDIM)], out, "reference"), out, "reference")
     directory = _run_dir(out)
     header, *rows = (directory / "metrics.csv").read_text().splitlines()
     assert len(rows) == ITERATIONS
@@ -201,12 +227,10 @@ def reference(tmp_path_factory) -> Reference:
 def _kill(kill: Kill, out: Path, log: str, iteration_s: float) -> subprocess.Popen:
     """Start the run and SIGKILL it as ``kill`` says; returns the dead process."""
     if kill.file is not None:
-        wrapper = out.parent / "die_in_write.py"
-        wrapper.write_text(DIE_IN_WRITE)
-        proc = _start([str(wrapper), kill.file, str(kill.call), str(kill.fraction)], out, log)
+        proc = _start([_script(out, "die_in_write.py", DIE_IN_WRITE), kill.file, str(kill.call), str(kill.fraction)], out, log)
         proc.wait(timeout=900)
         return proc
-    proc = _start(["-m", "xdimlib"], out, log)
+    proc = _start([_script(out, "xdim.py", XDIM)], out, log)
     while len(_complete_rows(_run_dir(out))) < kill.call:
         assert proc.poll() is None, f"the run ended before row {kill.call}: {(out.parent / f'{log}.err').read_text()}"
         time.sleep(0.005)
@@ -253,7 +277,7 @@ def test_a_sigkilled_run_resumes_to_the_uninterrupted_result(reference, tmp_path
 
     metrics = directory / "metrics.csv"
     partial = checkpoint > 0 and not metrics.read_text().endswith("\n")  # without a checkpoint it starts afresh
-    err = _finish(_start(["-m", "xdimlib"], out, "resumed"), out, "resumed")
+    err = _finish(_start([_script(out, "xdim.py", XDIM)], out, "resumed"), out, "resumed")
     assert ("dropped a partial last row" in err) == partial, err[-2000:]
     assert "moved" not in err, err[-2000:]  # nothing was damaged: no run folder moved aside
     resumed = _run_dir(out)
