@@ -58,12 +58,12 @@ TABLE5_ROWS = (
     ("gail+lean-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, False),
     ("gwil+raw", {}, True),
 )
-"""Table V (beyond the paper), as (method, settings, on every pair): the best paper method of Table I at the
-default budget (GAIL+StateShaping+MMD with the action prior, by both ratios), then TA as the discriminator's
+"""Table V (beyond the paper), as (method, settings, on every pair): the paper's best method by its own Table I
+(GAIL+StateShaping+MMD, 89.1 %), with the action prior as every row, then TA as the discriminator's
 negatives, told the common dims (``common``) or not told the layout (on-manifold shaping, alone, with DANN
 between SA and TA, with the learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the
-selection targets of 3 → 2, and with the lean gate, its opposite price, on the same settings), and Gromov-Wasserstein imitation (GWIL), the prior art that needs neither.
-Every row runs on 3 → 2; the paper's best, the best told the common dims, the learned gate and GWIL on every
+selection targets of 3 → 2, and with the lean gate, its opposite price, on the same settings), and
+Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's best, the best told the common dims, the learned gate and GWIL on every
 Table IV pair too."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 
