@@ -63,8 +63,8 @@ TABLE5_ROWS = (
 negatives, told the common dims (``common``) or not told the layout (on-manifold shaping, alone, with DANN
 between SA and TA, with the learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the
 selection targets of 3 → 2, and with the lean gate, its opposite price, on the same settings), and
-Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's best, the best told the common dims, the learned gate and GWIL on every
-Table IV pair too."""
+Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's
+best, the best told the common dims, the learned gate and GWIL on every Table IV pair too."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 
 
