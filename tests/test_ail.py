@@ -277,13 +277,8 @@ def test_gwil_trains_ta_alone_on_episode_rewards(rng, monkeypatch):
         AILConfig(method="gwil+shaping").validate()
 
 
-def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
-    """SA and TA alike on the common dims, apart on the joints: the gate closes the inserted joint and stays
-    open on the fingertip and target; the discriminator's loss never moves the gate."""
-    config = AILConfig(method="gail+gate", negatives="ta", insert_value="on-manifold")
-    trainer_demos = rng.normal(size=(50, 15)).astype(np.float32)
-    disc = Discriminator(config, trainer_demos)
-    ex, L, M = disc.extractor, StateLayout(3), StateLayout(2)
+def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator) -> dict[str, float]:
+    """100 fits of a gate on SA and TA states alike on the common dims and apart on the joints; the last row."""
     common = rng.normal(size=(400, 6)).astype(np.float32)
     sa_obs = np.concatenate([rng.normal(size=(400, 9)).astype(np.float32), common], -1)
     ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common], -1)
@@ -291,6 +286,17 @@ def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
     generator = torch.Generator().manual_seed(0)
     for _ in range(100):
         row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    return row
+
+
+def test_learned_gate_closes_the_dims_that_tell_the_bodies_apart(rng):
+    """SA and TA alike on the common dims, apart on the joints: the gate closes the inserted joint and stays
+    open on the fingertip and target; the discriminator's loss never moves the gate."""
+    config = AILConfig(method="gail+gate", negatives="ta", insert_value="on-manifold")
+    trainer_demos = rng.normal(size=(50, 15)).astype(np.float32)
+    disc = Discriminator(config, trainer_demos)
+    ex, L, M = disc.extractor, StateLayout(3), StateLayout(2)
+    row = _fit_on_two_bodies(ex, rng)
     inserted = [f"gate[{n}]" for n in np.array(L.names)[L.joint(1)]]
     kept = [f"gate[{n}]" for n in StateLayout.COMMON]
     assert max(row[k] for k in inserted) < 0.5 < min(row[k] for k in kept)
@@ -313,13 +319,7 @@ def test_lean_gate_keeps_what_tells_the_expert_apart_and_shuts_the_rest(rng, mon
     demos[:, x_f] += 3.0
     disc = Discriminator(config, demos)
     ex = disc.extractor
-    common = rng.normal(size=(400, 6)).astype(np.float32)
-    sa_obs = np.concatenate([rng.normal(size=(400, 9)).astype(np.float32), common], -1)
-    ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common], -1)
-    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
-    generator = torch.Generator().manual_seed(0)
-    for _ in range(100):
-        row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    row = _fit_on_two_bodies(ex, rng)
     inserted = [f"gate[{n}]" for n in np.array(L.names)[L.joint(1)]]
     idle = [f"gate[{n}]" for n in ("y_f", "x_t", "y_t", "cos θ2", "θ̇3")]
     assert max(row[k] for k in inserted + idle) < 0.5 < row["gate[x_f]"]

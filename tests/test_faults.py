@@ -227,7 +227,8 @@ def reference(tiny_results, tmp_path_factory) -> Reference:
 def _kill(kill: Kill, out: Path, log: str, iteration_s: float) -> subprocess.Popen:
     """Start the run and SIGKILL it as ``kill`` says; returns the dead process."""
     if kill.file is not None:
-        proc = _start([_script(out, "die_in_write.py", DIE_IN_WRITE), kill.file, str(kill.call), str(kill.fraction)], out, log)
+        wrapper = _script(out, "die_in_write.py", DIE_IN_WRITE)
+        proc = _start([wrapper, kill.file, str(kill.call), str(kill.fraction)], out, log)
         proc.wait(timeout=900)
         return proc
     proc = _start([_script(out, "xdim.py", XDIM)], out, log)

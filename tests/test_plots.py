@@ -44,7 +44,7 @@ def test_learning_curves_group_by_joint_pair(tmp_path, monkeypatch):
 
 
 def test_a_figure_drawn_again_is_the_same_file_byte_for_byte(tmp_path):
-    """Both formats, so that a rerun from the cache leaves the committed figures as they are (no timestamp in the PDF)."""
+    """Both formats, so that a rerun from the cache leaves the committed figures as they are (no date in the PDF)."""
     first = plots.learning_curves(_curves(), tmp_path / "a", "04_table4_joint_counts", "quick", "curves",
                                   ("method", "expert_joints", "agent_joints"))
     second = plots.learning_curves(_curves(), tmp_path / "b", "04_table4_joint_counts", "quick", "curves",

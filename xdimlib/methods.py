@@ -357,7 +357,8 @@ class Gate(Shaping):
         return {"gate_domain_loss": per_dim.mean().item(), **paid_metrics,
                 **{f"gate[{n}]": float(v) for n, v in zip(self.input_names(), g)}}
 
-    def price(self, g: torch.Tensor, x_sa: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+    def price(self, g: torch.Tensor, x_sa: torch.Tensor,
+              generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
         """What the gates g pay besides their classifiers' loss, given a batch of SA's standardised next
         states: ``KEEP_PRICE`` per closed dim."""
         return self.KEEP_PRICE * (1 - g).sum(), {}
@@ -396,7 +397,8 @@ class LeanGate(Gate):
     def discriminator_parameters(self) -> list[nn.Parameter]:
         return [p for n, p in self.named_parameters() if not n.startswith(("gate", "domain", "probe"))]
 
-    def price(self, g: torch.Tensor, x_sa: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+    def price(self, g: torch.Tensor, x_sa: torch.Tensor,
+              generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
         """The probe's SE-vs-SA loss through the soft gates + ``OPEN_PRICE`` per open dim."""
         i_se = torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)
         p_se = self.probe(self.gated(self.demo_states[i_se], g)).squeeze(-1)
@@ -663,8 +665,8 @@ class Mmd(Aligner):
 
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
-                                                  "common": Common, "gate": Gate, "lean-gate": LeanGate, "cca-aligned": AlignedCCA,
-                                                  "cca-once": FrozenCCA, "raw": Raw}
+                                                  "common": Common, "gate": Gate, "lean-gate": LeanGate,
+                                                  "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
 

@@ -23,7 +23,8 @@ def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -
     fig.text(0.01, 0.005, caption, fontsize=6, color="0.4")
     paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
     for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight", metadata=None if p.suffix == ".png" else {"Creator": caption, "CreationDate": None})
+        metadata = None if p.suffix == ".png" else {"Creator": caption, "CreationDate": None}  # no date: byte-stable
+        fig.savefig(p, dpi=150, bbox_inches="tight", metadata=metadata)
     plt.close(fig)
     return paths
 
