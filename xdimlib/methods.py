@@ -309,13 +309,15 @@ class Gate(Shaping):
     GATE_LR = 0.01
     """Adam's step size for w and the classifiers: some 600 of the ``disc.steps`` per iteration (half a
     default-budget run) at most to close a gate from GATE_INIT."""
+    FIT_ONLY: ClassVar[tuple[str, ...]] = ("gate", "domain")
+    """The parameters :meth:`fit` trains (by name prefix); the discriminator's loss trains the rest."""
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__(config, demos_obs)
         dim = len(self.input_names())
         self.gate = nn.Parameter(torch.full((dim,), self.GATE_INIT))
         self.domain = PerDimClassifier(dim, config.disc.hidden)
-        self.gate_optimizer = torch.optim.Adam([self.gate, *self.domain.parameters()], lr=self.GATE_LR)
+        self.gate_optimizer = self.fit_optimizer()
         self.noise = torch.Generator().manual_seed(streams(config.seed, IMITATION_STREAMS)["gate"])
 
     def gated(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
@@ -332,8 +334,12 @@ class Gate(Shaping):
             x = torch.softmax(self.attention, 0) * x
         return self.f_eta(x)
 
+    def fit_optimizer(self) -> torch.optim.Optimizer:
+        """Adam over the ``FIT_ONLY`` parameters."""
+        return torch.optim.Adam([p for n, p in self.named_parameters() if n.startswith(self.FIT_ONLY)], lr=self.GATE_LR)
+
     def discriminator_parameters(self) -> list[nn.Parameter]:
-        return [p for n, p in self.named_parameters() if not n.startswith(("gate", "domain"))]
+        return [p for n, p in self.named_parameters() if not n.startswith(self.FIT_ONLY)]
 
     def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
         """``disc.steps`` minibatch steps of the per-dim classifiers and, reversed, the gates; SA is class 0."""
@@ -386,16 +392,13 @@ class LeanGate(Gate):
     SETTINGS = ("OPEN_PRICE", "GATE_INIT", "GATE_LR")
     OPEN_PRICE = 0.02
     """The price of an open dim in the gates' loss, against the probe's loss (nats)."""
+    FIT_ONLY = Gate.FIT_ONLY + ("probe",)
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray):
         super().__init__(config, demos_obs)
         self.demo_states = self.norm(torch.as_tensor(flat_states(demos_obs)).float())
         self.probe = mlp(len(self.input_names()), config.disc.hidden, 1)
-        self.gate_optimizer = torch.optim.Adam([self.gate, *self.domain.parameters(), *self.probe.parameters()],
-                                               lr=self.GATE_LR)
-
-    def discriminator_parameters(self) -> list[nn.Parameter]:
-        return [p for n, p in self.named_parameters() if not n.startswith(("gate", "domain", "probe"))]
+        self.gate_optimizer = self.fit_optimizer()  # again, now with the probe
 
     def price(self, g: torch.Tensor, x_sa: torch.Tensor,
               generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
