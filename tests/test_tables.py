@@ -87,6 +87,22 @@ def test_table5_runs_lists_every_run_under_its_rows_label(tmp_path):
     assert (tmp_path / "table5_runs.md").read_text().count("\n| GWIL") == 3
 
 
+def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_experts_line():
+    runs = pd.concat([_runs(expert_joints=3, agent_joints=2, insert_value="0.0").assign(method="gwil+raw"),
+                      _runs(expert_joints=3, agent_joints=2, insert_value="0.0", negatives="ta")
+                      .assign(method="gail+common")])
+    seen = [{"fingertip and target": 0.5 + i / 100, "joints 1..M and target": 0.9} for i in range(6)]
+    frame = tables.table5_imitated(runs, seen, {"fingertip and target": 0.7, "joints 1..M and target": 0.99}, REFS, 2)
+    assert list(frame.columns) == ["row", "seed", "r_z", "final distance", "fingertip and target",
+                                   "joints 1..M and target"]
+    assert frame.iloc[0].tolist() == ["Expert (PPO, true reward), 2 joints", "—", 1.0, 0.03, 0.7, 0.99]
+    assert list(frame["row"][1:]) == ["GAIL+common dims (beyond paper), ta negatives, 3 → 2 joints"] * 3 \
+        + ["GWIL [Fickinger+] (beyond paper), 3 → 2 joints"] * 3  # sorted by method, then seed
+    # each run keeps its own views: the GAIL rows were the 4th to 6th given
+    assert list(frame["fingertip and target"][1:]) == [0.53, 0.54, 0.55, 0.5, 0.51, 0.52]
+    assert list(frame["r_z"][1:4]) == list((runs["ta_ret"][3:] + 12) / 8)
+
+
 def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):
     # a weak (quick-budget) expert that does not beat the zero-action policy: eq. (15) against it is undefined
     refs = {**REFS, "expert": -13.0}

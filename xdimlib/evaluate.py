@@ -47,20 +47,29 @@ class Score:
         return dataclasses.asdict(self)
 
 
-def evaluate(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> Score:
-    """Roll ``policy`` out for ``episodes`` 50-step episodes (all at once) on env seeds seed, seed + 1, ..."""
+def rollout(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> tuple[Score, np.ndarray]:
+    """Roll ``policy`` out for ``episodes`` 50-step episodes (all at once) on env seeds seed, seed + 1, ...: its
+    score and the states it reached, (50, episodes, 3N + 6), the state after each step."""
     envs = BatchedReacherEnv(episodes, num_joints)
     obs, _ = envs.reset(seed=seed)
     ret, dist, ctrl = np.zeros(episodes), np.zeros(episodes), np.zeros(episodes)
-    for _ in range(EPISODE_STEPS):
+    states = np.empty((EPISODE_STEPS, *obs.shape))
+    for t in range(EPISODE_STEPS):
         actions = clip_actions(np.asarray(policy(obs), dtype=np.float64))
         obs, reward, _, _, info = envs.step(actions)
+        states[t] = info.get("final_obs", obs)  # the last step's: before the autoreset
         ret += reward
         dist += info["reward_dist"]
         ctrl += info["reward_ctrl"]
     final = info["distance"]
-    return Score(episodes, float(ret.mean()), float(ret.std()), float(dist.mean()), float(ctrl.mean()),
-                 float(final.mean()), float((final < SUCCESS_DISTANCE).mean()))
+    score = Score(episodes, float(ret.mean()), float(ret.std()), float(dist.mean()), float(ctrl.mean()),
+                  float(final.mean()), float((final < SUCCESS_DISTANCE).mean()))
+    return score, states
+
+
+def evaluate(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> Score:
+    """The score of ``policy`` on ``episodes`` 50-step episodes on env seeds seed, seed + 1, ... (``rollout``)."""
+    return rollout(policy, num_joints, episodes, seed)[0]
 
 
 def random_policy(num_joints: int, seed: int = 0) -> Policy:

@@ -258,8 +258,14 @@ def imitation_policies(run: str | Path) -> tuple[Agent, Agent, dict]:
     if not (run / "final.json").exists():
         raise FileNotFoundError(f"{run} is not a finished imitation run (no final.json)")
     ta, config = _imitation_policy(run)
-    budget = read_json(run / "final.json")["budget"]
-    return load_expert(expert_dir(expert_config(config["expert_joints"], 0, budget), run.parent.parent)), ta, config
+    return load_expert(source_expert_dir(run)), ta, config
+
+
+def source_expert_dir(run: str | Path) -> Path:
+    """The folder of the expert whose demonstrations a finished imitation run imitated (in the same results folder)."""
+    run = Path(run)
+    config, budget = read_json(run / "config.json")["ail"], read_json(run / "final.json")["budget"]
+    return expert_dir(expert_config(config["expert_joints"], 0, budget), run.parent.parent)
 
 
 def catalogue(results: str | Path | None = None) -> pd.DataFrame:

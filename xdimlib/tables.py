@@ -246,6 +246,20 @@ def table5_runs(df: pd.DataFrame) -> pd.DataFrame:
                          "success": runs["ta_success_rate"].to_numpy()})
 
 
+def table5_imitated(df: pd.DataFrame, seen: list[dict[str, float]], expert: dict[str, float],
+                    refs: dict[str, float], agent_joints: int) -> pd.DataFrame:
+    """What each run's TA imitates (``separability.imitated_views``, aligned with ``df``'s rows) beside its r_z and
+    final distance, after the M-joint expert's own line (``separability.expert_views``)."""
+    views = list(expert)
+    first = {"row": f"Expert (PPO, true reward), {agent_joints} joints", "seed": "—", "r_z": 1.0,
+             "final distance": refs["expert_final_distance"], **expert}
+    records = [{**r, **s, "negatives": _shown_negatives(r)} for r, s in zip(df.to_dict("records"), seen)]
+    records.sort(key=lambda r: (r["method"], r["negatives"], r["insert_value"], r["seed"]))
+    lines = [{"row": _table5_label(r), "seed": r["seed"], "r_z": r["ratio_zero"],
+              "final distance": r["ta_final_distance"], **{v: r[v] for v in views}} for r in records]
+    return pd.DataFrame([first, *lines])
+
+
 def table5_paper(row: dict) -> tuple[float | None, float | None]:
     return table4_paper(row)
 

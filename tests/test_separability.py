@@ -1,0 +1,64 @@
+"""What TA imitates: held-out rollouts' states, the classifier that tells two sets of them apart, the two views."""
+
+import numpy as np
+import pytest
+from conftest import TINY_BUDGET
+
+from xdimlib import runs, separability
+from xdimlib.ail import AILConfig
+from xdimlib.envs import StateLayout
+from xdimlib.evaluate import evaluate, rollout, zero_policy
+from xdimlib.ppo import PPOConfig, policy_fn
+
+
+def test_rollout_states_end_at_the_scored_final_distance():
+    score, states = rollout(lambda obs: np.full((obs.shape[0], 3), 0.3), 3, episodes=6)
+    assert states.shape == (50, 6, StateLayout(3).dim)
+    last = states[-1]
+    layout = StateLayout(3)
+    distance = np.linalg.norm(last[:, layout.fingertip[:2]] - last[:, layout.target[:2]], axis=1)
+    assert distance.mean() == pytest.approx(score.final_distance, abs=1e-6)  # the last step's, not the next reset's
+    assert score == evaluate(lambda obs: np.full((obs.shape[0], 3), 0.3), 3, episodes=6)
+
+
+def test_separability_is_chance_for_one_distribution_and_one_for_two_apart(rng):
+    a = rng.normal(size=(10, 40, 4))
+    assert separability.separability(a, a.copy()) == 0.5  # the same states: no classifier can do better
+    assert separability.separability(a, rng.normal(size=(10, 40, 4))) < 0.6  # fresh draws of the same law
+    moved = separability.separability(a, rng.normal(size=(10, 40, 4)) + [0, 0, 0, 3])  # one dim moved by 3 sd
+    assert moved == pytest.approx(0.933, abs=0.04)  # the best any classifier can do: Φ(1.5)
+    with pytest.raises(ValueError, match="at least 2 episodes"):
+        separability.separability(a[:, :1], a[:, :1])
+
+
+def test_the_views_read_the_same_quantities_in_both_bodies():
+    for L, M in ((3, 2), (5, 4), (4, 2)):
+        for dims in separability.VIEWS.values():
+            source, target = dims(StateLayout(L), M), dims(StateLayout(M), M)
+            assert [StateLayout(L).names[i] for i in source] == [StateLayout(M).names[i] for i in target]
+
+
+def test_a_policy_is_indistinguishable_from_itself_and_not_from_a_mover():
+    still = separability.held_out_states(zero_policy(3), 3, episodes=20)
+    assert still.shape == (50 // separability.EVERY, 20, StateLayout(3).dim)
+    assert separability.views(still, 3, still.copy(), 3) == dict.fromkeys(separability.VIEWS, 0.5)
+    mover = separability.held_out_states(lambda obs: np.ones((obs.shape[0], 2)), 2, episodes=20)
+    assert min(separability.views(still, 3, mover, 2).values()) > 0.9
+
+
+def test_finished_runs_are_scored_against_their_source_expert(tiny_copy):
+    folders = []
+    for seed in (0, 1):
+        config = AILConfig(method="gail+common", negatives="ta", steps=1600, curve_episodes=4, seed=seed,
+                           ppo=PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1))
+        runs.run_imitation(config, runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False), tiny_copy,
+                           progress=False)
+        folders.append(runs.imitation_dir(config, TINY_BUDGET, tiny_copy))
+    seen = separability.imitated_views(folders, episodes=8)
+    assert len(seen) == 2 and all(set(s) == set(separability.VIEWS) for s in seen)
+    assert all(0.0 <= v <= 1.0 for s in seen for v in s.values())
+    assert seen == separability.imitated_views(folders, episodes=8)  # deterministic
+    expert, _, _ = runs.imitation_policies(folders[0])
+    source = separability.held_out_states(policy_fn(expert), 3, episodes=8)
+    ta = separability.held_out_states(policy_fn(runs.imitation_policies(folders[1])[1]), 2, episodes=8)
+    assert seen[1] == separability.views(source, 3, ta, 2)  # each run against its own source expert's states

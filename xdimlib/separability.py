@@ -1,0 +1,101 @@
+"""What a target agent imitates: how well a classifier tells the source expert's states from TA's, in two
+descriptions of the same behaviour.
+
+An L-joint expert's reach can be described by where its fingertip goes (the common dims) or by how it moves
+its joints. TA's M joints can copy either, not both: copying the first M joints' angles puts its shorter arm's
+fingertip elsewhere. ``VIEWS`` names the two descriptions for any pair of bodies; :func:`imitated_views`
+scores a finished run's TA in each on held-out episodes (the evaluation targets, one half to fit a classifier,
+the other to test it): 0.5 is indistinguishable from the expert, 1.0 told apart every time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .envs import StateLayout
+from .evaluate import Policy, rollout
+from .methods import Normalizer, mlp
+from .ppo import policy_fn
+from .experts import load_expert
+from .runs import expert_config, get_expert, imitation_policies, source_expert_dir
+
+VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
+    "fingertip and target": lambda layout, m: layout.common,
+    "joints 1..M and target": lambda layout, m: np.concatenate([*(layout.joint(j) for j in range(1, m + 1)),
+                                                                 layout.target]),
+}
+"""A description of the state in any body: (its layout, TA's number of joints M) to the dims it reads."""
+STEPS = 300
+"""Full-batch Adam steps of the classifier (step size 1e-2)."""
+EPISODES = 200
+"""Held-out episodes per policy: the evaluation targets and the next 100 (one half fits, the other tests)."""
+EVERY = 5
+"""Every how many steps of an episode a state is kept (consecutive states say much the same)."""
+
+
+def separability(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
+    """Held-out accuracy of a classifier (two FC layers of 64) telling states ``a`` from ``b``, each (T, K, D)
+    over K episodes: fitted on the first half of the episodes of each, tested on the second half."""
+    half = min(a.shape[1], b.shape[1]) // 2
+    if half < 1:
+        raise ValueError(f"separability needs at least 2 episodes of each, got {a.shape[1]} and {b.shape[1]}")
+
+    def split(x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        t = torch.as_tensor(x, dtype=torch.float32)
+        return t[:, :half].reshape(-1, x.shape[-1]), t[:, half:2 * half].reshape(-1, x.shape[-1])
+
+    (fit_a, test_a), (fit_b, test_b) = split(a), split(b)
+    x_fit = torch.cat([fit_a, fit_b])
+    y_fit = torch.cat([torch.zeros(len(fit_a)), torch.ones(len(fit_b))])
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        norm, net = Normalizer(x_fit.shape[1], x_fit.numpy()), mlp(x_fit.shape[1], 64, 1)
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(STEPS):
+        loss = F.binary_cross_entropy_with_logits(net(norm(x_fit)).squeeze(-1), y_fit)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        right = (net(norm(test_a)).squeeze(-1) < 0).sum() + (net(norm(test_b)).squeeze(-1) > 0).sum()
+    return float(right) / (len(test_a) + len(test_b))
+
+
+def held_out_states(policy: Policy, joints: int, episodes: int = EPISODES) -> np.ndarray:
+    """A policy's states on the held-out episodes, every ``EVERY``-th step: (50 / EVERY, episodes, 3N + 6)."""
+    return rollout(policy, joints, episodes)[1][EVERY - 1::EVERY]
+
+
+def views(source: np.ndarray, expert_joints: int, target: np.ndarray, agent_joints: int) -> dict[str, float]:
+    """The separability, in each of ``VIEWS``, of an L-joint body's states from an M-joint body's
+    (``held_out_states``)."""
+    L, M = StateLayout(expert_joints), StateLayout(agent_joints)
+    return {name: separability(source[..., dims(L, M.num_joints)], target[..., dims(M, M.num_joints)])
+            for name, dims in VIEWS.items()}
+
+
+def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> list[dict[str, float]]:
+    """Each finished imitation run's TA against its source expert (``views``); an expert's states are rolled out once."""
+    experts: dict[Path, np.ndarray] = {}
+    seen = []
+    for run in map(Path, run_folders):
+        expert, ta, config = imitation_policies(run)
+        L, M, folder = int(config["expert_joints"]), int(config["agent_joints"]), source_expert_dir(run)
+        if folder not in experts:
+            experts[folder] = held_out_states(policy_fn(expert), L, episodes)
+        seen.append(views(experts[folder], L, held_out_states(policy_fn(ta), M, episodes), M))
+    return seen
+
+
+def expert_views(expert_joints: int, agent_joints: int, budget: str, results: str | Path | None = None,
+                 episodes: int = EPISODES) -> dict[str, float]:
+    """The M-joint expert, trained on the true reward, against the L-joint one (``views``): where a TA that
+    reaches as an expert of its own body does would sit."""
+    L, M = (held_out_states(policy_fn(load_expert(get_expert(expert_config(j, 0, budget), results)[0])), j, episodes)
+            for j in (expert_joints, agent_joints))
+    return views(L, expert_joints, M, agent_joints)
