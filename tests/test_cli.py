@@ -58,6 +58,12 @@ def test_runs_lists_the_cache_and_evaluate_rescores_a_run(tiny_copy, capsys):
     out = capsys.readouterr().out
     assert out.startswith(f"ta, 2 joints, 100 held-out episodes: return {final['ta_ret']:.2f}, final distance "
                           f"{final['ta_final_distance']:.3f}") and f"{final['ratio_zero']:.1%} (zero-action" in out
+    assert main(["evaluate", str(directory), "--views"]) == 0
+    views = capsys.readouterr().out.splitlines()[-1]
+    assert views.startswith("what TA imitates (200 held-out episodes") and "fingertip and target 0." in views
+    expert = runs.expert_dir(runs.expert_config(3, 0, TINY_BUDGET), tiny_copy)
+    assert main(["evaluate", str(expert), "--views"]) == 2
+    assert capsys.readouterr().err == f"xdim: error: --views needs an imitation run's folder; {expert} holds an expert\n"
     (directory.parent / "partial-run").mkdir()
     assert main(["runs", "--results", str(tiny_copy)]) == 0
     table = capsys.readouterr().out.splitlines()

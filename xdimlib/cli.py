@@ -196,6 +196,8 @@ def _evaluate(args: argparse.Namespace) -> None:
     from .runs import safe_ratio, stored_policy
     from .storage import read_json
     agent, joints, what = stored_policy(args.folder)
+    if args.views and what != "ta":
+        raise ValueError(f"--views needs an imitation run's folder; {args.folder} holds an expert")
     score = evaluate(policy_fn(agent), joints, args.episodes, EVAL_SEED)
     line = (f"{what}, {joints} joints, {args.episodes} held-out episodes: return {score.ret:.2f}, final distance "
             f"{score.final_distance:.3f}, success {score.success_rate:.0%}")
@@ -205,6 +207,11 @@ def _evaluate(args: argparse.Namespace) -> None:
                  f"(random baseline), {safe_ratio(score.ret, final['ref_expert'], final['ref_zero']):.1%} "
                  "(zero-action baseline)")
     print(line)
+    if args.views:
+        from .separability import EPISODES, imitated_views
+        seen = imitated_views([args.folder])[0]
+        print(f"what TA imitates ({EPISODES} held-out episodes; separability from its source expert's states, 0.5: "
+              "none): " + ", ".join(f"{name} {value:.3f}" for name, value in seen.items()))
 
 
 def _plan(args: argparse.Namespace) -> None:
@@ -343,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="an expert's folder (results/experts/<run>) or an imitation run's (results/imitation/<run>)")
     ev.add_argument("--episodes", type=rule(lambda v, n: options.positive_int(v, n, 10_000), "--episodes"),
                     default=100, help="held-out episodes (default 100, the tables' evaluation)")
+    ev.add_argument("--views", action="store_true",
+                    help="an imitation run only: also how well a classifier tells TA's states from its source "
+                         "expert's, by where the fingertip goes and by how the first M joints move")
     ev.set_defaults(func=_evaluate)
 
     render = sub.add_parser("render", help="a video (MP4 or GIF) of a cached expert's or imitation run's policy")
