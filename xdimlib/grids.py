@@ -65,6 +65,9 @@ between SA and TA, with the learned gate, whose negatives ``sa+ta`` were chosen 
 selection targets of 3 → 2, and with the lean gate, its opposite price, on the same settings), and
 Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's
 best, the best told the common dims, the learned gate and GWIL on every Table IV pair too."""
+TABLE5_IMITATED = (("gail+shaping+mmd", "sa"), ("gail+common", "ta"), ("gail+gate", "sa+ta"), ("gail+lean-gate", "sa+ta"))
+"""The (method, negatives) of Table V whose 3 → 2 runs the table of what TA imitates reads: the paper's best, the best
+told the common dims, and the two gates."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 
 
