@@ -1,14 +1,16 @@
-"""What TA imitates: held-out rollouts' states, the classifier that tells two sets of them apart, the two views."""
+"""What TA imitates: held-out rollouts' states, the classifier that tells two sets of them apart, the views."""
 
 import numpy as np
 import pytest
+import torch
 from conftest import TINY_BUDGET
 
 from xdimlib import runs, separability
-from xdimlib.ail import AILConfig
+from xdimlib.ail import AILConfig, Discriminator
 from xdimlib.envs import StateLayout
 from xdimlib.evaluate import evaluate, rollout, zero_policy
 from xdimlib.ppo import PPOConfig, policy_fn
+from xdimlib.shaping import StateShaper
 
 
 def test_rollout_states_end_at_the_scored_final_distance():
@@ -55,10 +57,26 @@ def test_finished_runs_are_scored_against_their_source_expert(tiny_copy):
                            progress=False)
         folders.append(runs.imitation_dir(config, TINY_BUDGET, tiny_copy))
     seen = separability.imitated_views(folders, episodes=8)
-    assert len(seen) == 2 and all(set(s) == set(separability.VIEWS) for s in seen)
+    assert len(seen) == 2 and all(set(s) == {*separability.VIEWS, separability.DISCRIMINATOR} for s in seen)
+    # common's discriminator reads exactly the fingertip and target
+    assert all(s[separability.DISCRIMINATOR] == s["fingertip and target"] for s in seen)
     assert all(0.0 <= v <= 1.0 for s in seen for v in s.values())
     assert seen == separability.imitated_views(folders, episodes=8)  # deterministic
     expert, _, _ = runs.imitation_policies(folders[0])
     source = separability.held_out_states(policy_fn(expert), 3, episodes=8)
     ta = separability.held_out_states(policy_fn(runs.imitation_policies(folders[1])[1]), 2, episodes=8)
-    assert seen[1] == separability.views(source, 3, ta, 2)  # each run against its own source expert's states
+    assert {k: seen[1][k] for k in separability.VIEWS} == separability.views(source, 3, ta, 2)  # its own expert's
+
+
+def test_the_discriminators_view_is_what_its_gate_keeps_of_the_shaped_states(rng):
+    demos = rng.normal(size=(50, 4, StateLayout(3).dim)).astype(np.float32)
+    se = separability.held_out_states(lambda obs: np.full((obs.shape[0], 3), 0.2), 3, episodes=10)
+    ta = separability.held_out_states(lambda obs: np.full((obs.shape[0], 2), -0.2), 2, episodes=10)
+    disc = Discriminator(AILConfig(method="gail+gate", insert_value="on-manifold"), demos)
+    with torch.no_grad():  # open the fingertip and target only
+        disc.extractor.gate.copy_(torch.tensor([-3.0] * 9 + [3.0] * 6))
+    assert separability.discriminator_view(disc, se, ta) == separability.views(se, 3, ta, 2)["fingertip and target"]
+    disc = Discriminator(AILConfig(method="gail+shaping", insert_value="on-manifold"), demos)
+    shaped = StateShaper(3, 2, 1, "on-manifold")(ta)
+    assert separability.discriminator_view(disc, se, ta) == separability.separability(se, shaped)  # every dim, shaped
+    assert np.isnan(separability.discriminator_view(Discriminator(AILConfig(method="gail+cca"), demos), se, ta))

@@ -234,6 +234,10 @@ class SharedExtractor(FeatureExtractor):
     def attention_weights(self) -> np.ndarray | None:
         return None if self.attention is None else torch.softmax(self.attention.detach(), 0).numpy()
 
+    def kept(self) -> torch.Tensor:
+        """Which of the selected dims f_η reads (bool): every one."""
+        return torch.ones(len(self.input_names()), dtype=torch.bool)
+
 
 class Shaping(SharedExtractor):
     """State shaping (eq. (8), (14)): TA's states get the L-joint layout, then one f_η serves every agent."""
@@ -327,6 +331,9 @@ class Gate(Shaping):
     def mask(self) -> torch.Tensor:
         """What f_η gets of each dim: all of it where the gate is more open than closed, only noise elsewhere."""
         return (self.gate.detach() > 0).float()
+
+    def kept(self) -> torch.Tensor:
+        return self.mask().bool()
 
     def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
         x = self.gated(self.norm(x), self.mask())

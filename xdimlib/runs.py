@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .ail import AILConfig, AILTrainer
+from .ail import AILConfig, AILTrainer, Discriminator
 from .budgets import Budget, get_budget, results_dir
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 from .envs import StateLayout, check_num_joints
@@ -259,6 +259,18 @@ def imitation_policies(run: str | Path) -> tuple[Agent, Agent, dict]:
         raise FileNotFoundError(f"{run} is not a finished imitation run (no final.json)")
     ta, config = _imitation_policy(run)
     return load_expert(source_expert_dir(run)), ta, config
+
+
+def imitation_discriminator(run: str | Path) -> Discriminator:
+    """A finished imitation run's discriminator as it ended, its feature extractor included."""
+    run = Path(run)
+    config = AILConfig.from_dict(read_json(run / "config.json")["ail"])
+    disc = Discriminator(config, load_demos(source_expert_dir(run) / f"demos-{DEMO_EPISODES}").obs)
+    try:
+        disc.load_state_dict(load_checkpoint(run / "final.pt")["trainer"]["disc"])
+    except (KeyError, RuntimeError) as err:
+        raise CorruptFileError(f"{run / 'final.pt'} does not hold the run's discriminator: {err}") from None
+    return disc
 
 
 def source_expert_dir(run: str | Path) -> Path:

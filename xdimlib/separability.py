@@ -1,11 +1,11 @@
-"""What a target agent imitates: how well a classifier tells the source expert's states from TA's, in two
-descriptions of the same behaviour.
+"""What a target agent imitates: how well a classifier tells the source expert's states from TA's, in descriptions
+of the same behaviour.
 
 An L-joint expert's reach can be described by where its fingertip goes (the common dims) or by how it moves
-its joints. TA's M joints can copy either, not both: copying the first M joints' angles puts its shorter arm's
-fingertip elsewhere. ``VIEWS`` names the two descriptions for any pair of bodies; :func:`imitated_views`
-scores a finished run's TA in each on held-out episodes (the evaluation targets, one half to fit a classifier,
-the other to test it): 0.5 is indistinguishable from the expert, 1.0 told apart every time.
+its first M joints (``VIEWS``, named for any pair of bodies), or as the run's own discriminator reads the states
+(``DISCRIMINATOR``: shaped, selected, gated). :func:`imitated_views` scores a finished run's TA in each on
+held-out episodes (the evaluation targets and the next 100: one half fits a classifier, the other tests it): 0.5
+is indistinguishable from the expert, 1.0 told apart every time.
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .ail import Discriminator
 from .envs import StateLayout
 from .evaluate import Policy, rollout
+from .experts import load_expert
 from .methods import Normalizer, mlp
 from .ppo import policy_fn
-from .experts import load_expert
-from .runs import expert_config, get_expert, imitation_policies, source_expert_dir
+from .runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
     "fingertip and target": lambda layout, m: layout.common,
@@ -79,8 +80,26 @@ def views(source: np.ndarray, expert_joints: int, target: np.ndarray, agent_join
             for name, dims in VIEWS.items()}
 
 
+DISCRIMINATOR = "what its discriminator reads"
+"""The third view of a run: the dims its discriminator's f_η reads, TA's states prepared as the run's extractor
+prepares them (shaped, selected, gated); only for an extractor shared by every agent."""
+
+
+def discriminator_view(disc: Discriminator, source: np.ndarray, target: np.ndarray) -> float:
+    """The separability of SE's states from TA's as the run's discriminator reads them (NaN for separate extractors)."""
+    x = disc.extractor
+    if not x.shared:
+        return float("nan")
+    episode = np.broadcast_to(np.arange(target.shape[1]), target.shape[:2])
+    with torch.no_grad():
+        seen = [x.select(x.prepare(states, agent, episode if agent == "ta" else None), agent)[..., x.kept()]
+                for states, agent in ((source, "se"), (target, "ta"))]
+    return separability(*(np.asarray(v, dtype=np.float32) for v in seen))
+
+
 def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> list[dict[str, float]]:
-    """Each finished imitation run's TA against its source expert (``views``); an expert's states are rolled out once."""
+    """Each finished imitation run's TA against its source expert: ``views`` and ``DISCRIMINATOR``; an expert's
+    states are rolled out once."""
     experts: dict[Path, np.ndarray] = {}
     seen = []
     for run in map(Path, run_folders):
@@ -88,7 +107,9 @@ def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> l
         L, M, folder = int(config["expert_joints"]), int(config["agent_joints"]), source_expert_dir(run)
         if folder not in experts:
             experts[folder] = held_out_states(policy_fn(expert), L, episodes)
-        seen.append(views(experts[folder], L, held_out_states(policy_fn(ta), M, episodes), M))
+        target = held_out_states(policy_fn(ta), M, episodes)
+        seen.append({**views(experts[folder], L, target, M),
+                     DISCRIMINATOR: discriminator_view(imitation_discriminator(run), experts[folder], target)})
     return seen
 
 

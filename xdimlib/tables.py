@@ -249,10 +249,10 @@ def table5_runs(df: pd.DataFrame) -> pd.DataFrame:
 def table5_imitated(df: pd.DataFrame, seen: list[dict[str, float]], expert: dict[str, float],
                     refs: dict[str, float], agent_joints: int) -> pd.DataFrame:
     """What each run's TA imitates (``separability.imitated_views``, aligned with ``df``'s rows) beside its r_z and
-    final distance, after the M-joint expert's own line (``separability.expert_views``)."""
-    views = list(expert)
+    final distance, after the M-joint expert's own line (``separability.expert_views``; '—' in a view it has not)."""
+    views = list(seen[0]) if seen else list(expert)
     first = {"row": f"Expert (PPO, true reward), {agent_joints} joints", "seed": "—", "r_z": 1.0,
-             "final distance": refs["expert_final_distance"], **expert}
+             "final distance": refs["expert_final_distance"], **{v: expert.get(v, "—") for v in views}}
     records = [{**r, **s, "negatives": _shown_negatives(r)} for r, s in zip(df.to_dict("records"), seen)]
     records.sort(key=lambda r: (r["method"], r["negatives"], r["insert_value"], r["seed"]))
     lines = [{"row": _table5_label(r), "seed": r["seed"], "r_z": r["ratio_zero"],
