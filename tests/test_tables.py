@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from xdimlib import tables
+from xdimlib import grids, tables
 
 REFS = {"expert": -4.0, "random": -44.0, "zero": -12.0, "expert_final_distance": 0.03,
         "random_final_distance": 0.17, "zero_final_distance": 0.24}
@@ -101,6 +101,24 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
     # each run keeps its own views: the GAIL rows were the 4th to 6th given
     assert list(frame["fingertip and target"][1:]) == [0.53, 0.54, 0.55, 0.5, 0.51, 0.52]
     assert list(frame["r_z"][1:4]) == list((runs["ta_ret"][3:] + 12) / 8)
+
+
+def test_check_figures_wants_the_imitated_table_whole(tmp_path):
+    from xdimlib.check import check_figures
+
+    def problems() -> list[str]:
+        return [p for p in check_figures(tmp_path) if "table5_imitated" in p]
+
+    assert problems() == [f"missing {tmp_path / 'table5_imitated.csv'}"]
+    expert = {"row": "Expert", "seed": "—", "r_z": 1.0, "final distance": 0.02, "a view": 0.7}
+    runs = [{"row": m, "seed": 0, "r_z": 0.5, "final distance": 0.1, "a view": 0.9} for m, _ in grids.TABLE5_IMITATED]
+    tables.write_frame(pd.DataFrame([expert, *runs]), tmp_path, "table5_imitated", "06", "quick", "imitated")
+    assert problems() == []
+    tables.write_frame(pd.DataFrame([expert, *runs[1:]]), tmp_path, "table5_imitated", "06", "quick", "imitated")
+    assert problems() == [f"{tmp_path / 'table5_imitated.csv'} has 3 runs, expected seeds × 4 rows"]
+    tables.write_frame(pd.DataFrame([expert, *runs[:-1], {**runs[-1], "a view": float("nan")}]), tmp_path,
+                       "table5_imitated", "06", "quick", "imitated")
+    assert problems() == [f"{tmp_path / 'table5_imitated.csv'} has runs without a separability"]
 
 
 def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):

@@ -42,6 +42,16 @@ def check_figures(directory: str | Path) -> list[str]:
                 problems.append(f"{csv} has {len(table)} rows, expected {rows}")
             elif table["return_mean"].isna().any():
                 problems.append(f"{csv} has rows without a return")
+    imitated = directory / "table5_imitated.csv"
+    if not imitated.exists():
+        problems.append(f"missing {imitated}")
+    else:
+        table = read_table_csv(imitated)
+        runs = len(table) - 1  # the expert's line first
+        if runs < 1 or runs % len(grids.TABLE5_IMITATED):
+            problems.append(f"{imitated} has {runs} runs, expected seeds × {len(grids.TABLE5_IMITATED)} rows")
+        elif table.iloc[1:, 4:].isna().any().any():
+            problems.append(f"{imitated} has runs without a separability")
     for name in FIGURES:
         path = directory / name
         if not path.exists() or path.stat().st_size == 0:
