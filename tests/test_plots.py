@@ -1,4 +1,7 @@
+import io
+
 import matplotlib.image
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
@@ -51,3 +54,16 @@ def test_a_figure_drawn_again_is_the_same_file_byte_for_byte(tmp_path):
                                    ("method", "expert_joints", "agent_joints"))
     assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
     assert b"CreationDate" not in first[1].read_bytes()
+
+
+def test_a_notebook_shows_a_small_copy_of_a_figure(tmp_path):
+    from PIL import Image
+
+    fig, ax = plt.subplots(figsize=(20, 8))
+    ax.plot(np.random.default_rng(0).normal(size=(200, 12)))
+    png = plots.save_figure(fig, tmp_path, "wide", "caption")[0]
+    shown = plots.preview(png)
+    with Image.open(io.BytesIO(shown.data)) as small, Image.open(png) as full:
+        assert small.width == plots.PREVIEW_WIDTH < full.width
+        assert small.height == round(full.height * plots.PREVIEW_WIDTH / full.width)
+    assert len(shown.data) < png.stat().st_size / 3

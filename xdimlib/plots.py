@@ -29,6 +29,26 @@ def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -
     return paths
 
 
+PREVIEW_WIDTH = 1200
+"""The width in pixels of the copy of a figure a notebook shows (the PNG and PDF beside it keep the full size)."""
+
+
+def preview(path: str | Path, width: int = PREVIEW_WIDTH):
+    """A figure's PNG as a notebook shows it: scaled down to ``width`` pixels at most and stored in 256 colours, so that
+    an executed notebook carries a fraction of the file's bytes."""
+    import io
+
+    from IPython.display import Image
+    from PIL import Image as PILImage
+
+    with PILImage.open(path) as image:
+        small = image.convert("RGB")
+    small.thumbnail((width, small.height))
+    data = io.BytesIO()
+    small.quantize(256).save(data, "PNG", optimize=True)
+    return Image(data=data.getvalue(), format="png")
+
+
 def _weights_over_training(curves: pd.DataFrame, prefix: str, ax: plt.Axes) -> int:
     """Each dim's ``prefix[dim]`` column over env steps (mean over seeds, band = min–max); common dims bold."""
     cols = [c for c in curves.columns if c.startswith(f"{prefix}[")]
