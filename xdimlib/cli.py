@@ -352,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
                     default=100, help="held-out episodes (default 100, the tables' evaluation)")
     ev.add_argument("--views", action="store_true",
                     help="an imitation run only: also how well a classifier tells TA's states from its source "
-                         "expert's, by where the fingertip goes and by how the first M joints move")
+                         "expert's, by where the fingertip goes, by how the first M joints move and as the run's "
+                         "discriminator reads them")
     ev.set_defaults(func=_evaluate)
 
     render = sub.add_parser("render", help="a video (MP4 or GIF) of a cached expert's or imitation run's policy")

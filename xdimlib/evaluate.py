@@ -47,7 +47,8 @@ class Score:
         return dataclasses.asdict(self)
 
 
-def rollout(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> tuple[Score, np.ndarray]:
+def rollout(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES,
+            seed: int = EVAL_SEED) -> tuple[Score, np.ndarray]:
     """Roll ``policy`` out for ``episodes`` 50-step episodes (all at once) on env seeds seed, seed + 1, ...: its
     score and the states it reached, (50, episodes, 3N + 6), the state after each step."""
     envs = BatchedReacherEnv(episodes, num_joints)
