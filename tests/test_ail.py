@@ -277,11 +277,25 @@ def test_gwil_trains_ta_alone_on_episode_rewards(rng, monkeypatch):
         AILConfig(method="gwil+shaping").validate()
 
 
-def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator) -> dict[str, float]:
-    """100 fits of a gate on SA and TA states alike on the common dims and apart on the joints; the last row."""
+def test_first_joints_reads_joints_1_to_m_and_the_target_of_each_body(rng):
+    config = AILConfig(method="gail+first-joints", negatives="ta")
+    ex = Discriminator(config, rng.normal(size=(50, 15)).astype(np.float32)).extractor
+    assert ex.input_names() == ["cos θ1", "sin θ1", "θ̇1", "cos θ2", "sin θ2", "θ̇2", "x_t", "y_t", "z_t"]
+    se, ta = torch.randn(4, 15), torch.randn(4, 12)
+    torch.testing.assert_close(ex.select(se, "se"), se[:, [0, 3, 6, 1, 4, 7, 12, 13, 14]])
+    torch.testing.assert_close(ex.select(ta, "ta"), ta[:, [0, 2, 4, 1, 3, 5, 9, 10, 11]])
+    assert ex.features(ta, "ta").shape == (4, config.disc.hidden)
+
+
+def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator, tie: tuple[str, str] | None = None) -> dict[str, float]:
+    """100 fits of a gate on SA and TA states alike on the common dims and apart on the joints; the last row.
+    ``tie``: two common dims that are one value in TA's states and independent in SA's (alike one at a time)."""
     common = rng.normal(size=(400, 6)).astype(np.float32)
     sa_obs = np.concatenate([rng.normal(size=(400, 9)).astype(np.float32), common], -1)
-    ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common], -1)
+    ta_obs = np.concatenate([rng.normal(size=(400, 6)).astype(np.float32), common.copy()], -1)
+    if tie:
+        a, b = (StateLayout(2).names.index(n) for n in tie)
+        ta_obs[:, b] = ta_obs[:, a]
     rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
     generator = torch.Generator().manual_seed(0)
     for _ in range(100):
@@ -329,6 +343,23 @@ def test_lean_gate_keeps_what_tells_the_expert_apart_and_shuts_the_rest(rng, mon
     disc.optimizer.step()
     for p, q in zip((ex.gate, *ex.probe.parameters()), before):
         torch.testing.assert_close(p.detach(), q)
+
+
+@pytest.mark.parametrize("method", ["gail+lean-gate", "gail+set-gate"])
+def test_set_gate_shuts_one_of_two_dims_the_bodies_share_only_one_at_a_time(rng, monkeypatch, method):
+    """SE apart from SA on x_f and x_t; in TA's states x_t is x_f, in SA's they are independent (alike one at a
+    time): the lean gate, testing dims one at a time, keeps both; the set gate, testing them together, shuts
+    one and keeps the other (and shuts the inserted joint)."""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    config = AILConfig(method=method, negatives="sa+ta", insert_value="on-manifold")
+    L = StateLayout(3)
+    demos = rng.normal(size=(400, 15)).astype(np.float32)
+    demos[:, [L.names.index("x_f"), L.names.index("x_t")]] += 3.0
+    ex = Discriminator(config, demos).extractor
+    row = _fit_on_two_bodies(ex, rng, tie=("x_f", "x_t"))
+    open_ = [row[f"gate[{n}]"] > 0.5 for n in ("x_f", "x_t")]
+    assert max(row[f"gate[{n}]"] for n in np.array(L.names)[L.joint(1)]) < 0.5
+    assert sum(open_) == (2 if method == "gail+lean-gate" else 1)
 
 
 def test_a_closed_gate_carries_no_information(rng):

@@ -88,6 +88,7 @@ def test_state_layout_indices():
     np.testing.assert_array_equal(layout.joint(2), [1, 4, 7])
     np.testing.assert_array_equal(layout.group("vel"), [6, 7, 8])
     np.testing.assert_array_equal(layout.common, np.arange(9, 15))
+    np.testing.assert_array_equal(layout.first_joints(2), [0, 3, 6, 1, 4, 7, 12, 13, 14])
     with pytest.raises(ValueError, match="joint must be in 1..3"):
         layout.joint(4)
     with pytest.raises(ValueError, match="num_joints"):

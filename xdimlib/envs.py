@@ -97,6 +97,10 @@ class StateLayout:
     def target(self) -> np.ndarray:
         return self.common[3:]
 
+    def first_joints(self, m: int) -> np.ndarray:
+        """Indices of joints 1..m ([cos θj, sin θj, θ̇j] each, in order) and then the target."""
+        return np.concatenate([*(self.joint(j) for j in range(1, m + 1)), self.target])
+
     @property
     def names(self) -> list[str]:
         """The paper's dimension names (eq. (12)), e.g. 'cos θ1', 'θ̇2', 'x_f'."""

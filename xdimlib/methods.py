@@ -8,7 +8,8 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
   Gromov-Wasserstein rewards of whole episodes, on the ``raw`` extractor);
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
-  only the joint-independent dims), ``gate`` (beyond the paper: shaping with a learned gate per dim
+  only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
+  ``gate``, ``lean-gate`` and ``set-gate`` (beyond the paper: shaping with a learned gate per dim
   that closes the dims telling SA from TA), ``cca`` and ``ae`` (separate extractors for the L- and
   M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
   the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
@@ -275,6 +276,20 @@ class Common(SharedExtractor):
         return list(StateLayout.COMMON)
 
 
+class FirstJoints(SharedExtractor):
+    """Beyond the paper, a diagnostic: f_η sees the first M joints (cos, sin, θ̇) and the target of every body,
+    the other description of the expert's reach that an M-joint arm can copy (``separability.VIEWS``). Told the
+    layout, as ``common`` is; it asks whether matching SE there makes TA reach."""
+
+    name, label, paper = "first-joints", "{head}+first M joints", False
+
+    def select(self, x: Array, agent: AgentName) -> Array:
+        return x[..., self.layout(agent).first_joints(self.config.agent_joints)]
+
+    def input_names(self) -> list[str]:
+        return [self.expert_layout.names[i] for i in self.expert_layout.first_joints(self.config.agent_joints)]
+
+
 class PerDimClassifier(nn.Module):
     """One small classifier per dim (one hidden layer of ``hidden``, ReLU), each reading its own dim only:
     (B, D) inputs to (B, D) logits. Each sees a marginal, so a dim that tells two groups apart is found
@@ -320,9 +335,20 @@ class Gate(Shaping):
         super().__init__(config, demos_obs)
         dim = len(self.input_names())
         self.gate = nn.Parameter(torch.full((dim,), self.GATE_INIT))
-        self.domain = PerDimClassifier(dim, config.disc.hidden)
+        self.domain = self.body_test(dim, config.disc.hidden)
         self.gate_optimizer = self.fit_optimizer()
         self.noise = torch.Generator().manual_seed(streams(config.seed, IMITATION_STREAMS)["gate"])
+
+    def body_test(self, dim: int, hidden: int) -> nn.Module:
+        """The gates' adversary, telling SA's gated states (0) from TA's (1): a classifier per dim."""
+        return PerDimClassifier(dim, hidden)
+
+    def body_losses(self, sa: torch.Tensor, ta: torch.Tensor) -> torch.Tensor:
+        """The adversary's losses on a batch of gated states, one per test (per dim here); the gates get their
+        gradient reversed."""
+        d_sa, d_ta = self.domain(grad_reverse(sa)), self.domain(grad_reverse(ta))
+        return (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa), reduction="none")
+                + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta), reduction="none")).mean(0)
 
     def gated(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         """g·x + (1 − g)·ε on standardised states."""
@@ -349,7 +375,7 @@ class Gate(Shaping):
         return [p for n, p in self.named_parameters() if not n.startswith(self.FIT_ONLY)]
 
     def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """``disc.steps`` minibatch steps of the per-dim classifiers and, reversed, the gates; SA is class 0."""
+        """``disc.steps`` minibatch steps of the gates' adversary and, reversed, the gates; SA is class 0."""
         c = self.config.disc
         x_sa = self.norm(self.prepare(flat_states(sa.next_obs), "sa"))
         x_ta = self.norm(self.prepare(flat_states(ta.next_obs), "ta", ta.episode.reshape(-1)))
@@ -357,17 +383,14 @@ class Gate(Shaping):
         for _ in range(c.steps):
             i_sa, i_ta = (torch.randint(x.shape[0], (b,), generator=generator) for x in (x_sa, x_ta))
             g = torch.sigmoid(self.gate)
-            d_sa = self.domain(grad_reverse(self.gated(x_sa[i_sa], g)))
-            d_ta = self.domain(grad_reverse(self.gated(x_ta[i_ta], g)))
-            per_dim = (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa), reduction="none")
-                       + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta), reduction="none")).mean(0)
+            tests = self.body_losses(self.gated(x_sa[i_sa], g), self.gated(x_ta[i_ta], g))
             paid, paid_metrics = self.price(g, x_sa[i_sa], generator)
-            loss = per_dim.sum() + paid
+            loss = tests.sum() + paid
             self.gate_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.gate_optimizer.step()
         g = torch.sigmoid(self.gate.detach())
-        return {"gate_domain_loss": per_dim.mean().item(), **paid_metrics,
+        return {"gate_domain_loss": tests.mean().item(), **paid_metrics,
                 **{f"gate[{n}]": float(v) for n, v in zip(self.input_names(), g)}}
 
     def price(self, g: torch.Tensor, x_sa: torch.Tensor,
@@ -416,6 +439,22 @@ class LeanGate(Gate):
         probe = (F.binary_cross_entropy_with_logits(p_se, torch.ones_like(p_se))
                  + F.binary_cross_entropy_with_logits(p_sa, torch.zeros_like(p_sa)))
         return probe + self.OPEN_PRICE * g.sum(), {"gate_probe_loss": probe.item()}
+
+
+class SetGate(LeanGate):
+    """Beyond the paper: the lean gate whose SA-vs-TA test reads the gated dims together, not one at a time.
+
+    Dims the two bodies share one at a time can still tell them apart side by side: an M-joint arm's fingertip is
+    where its M joint angles put it, an L-joint arm's is not. With one classifier (two FC layers) on every gated dim
+    at once, the gates must leave a set of dims whose joint distribution SA and TA share, so of the fingertip and
+    the first M joints, which an M-joint arm can match each alone but not both, one is shut; the open price and
+    the probe (SE vs SA) choose which: the fewer dims that tell the expert from a learner of its body."""
+
+    name, label = "set-gate", "{head}+StateShaping+set gate"
+
+    def body_test(self, dim: int, hidden: int) -> nn.Module:
+        """One classifier on the whole gated state."""
+        return mlp(dim, hidden, 1)
 
 
 class CCA(FeatureExtractor):
@@ -676,6 +715,7 @@ class Mmd(Aligner):
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
                                                   "common": Common, "gate": Gate, "lean-gate": LeanGate,
+                                                  "set-gate": SetGate, "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 

@@ -27,8 +27,7 @@ from .runs import expert_config, get_expert, imitation_discriminator, imitation_
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
     "fingertip and target": lambda layout, m: layout.common,
-    "joints 1..M and target": lambda layout, m: np.concatenate([*(layout.joint(j) for j in range(1, m + 1)),
-                                                                 layout.target]),
+    "joints 1..M and target": lambda layout, m: layout.first_joints(m),
 }
 """A description of the state in any body: (its layout, TA's number of joints M) to the dims it reads."""
 STEPS = 300
