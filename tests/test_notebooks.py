@@ -16,7 +16,7 @@ WARNING = re.compile(r"\b\w*Warning\b:")  # how Python's warnings print: "<file>
 
 
 def test_the_seven_notebooks_exist_in_order():
-    assert [p.stem.split("_")[0] for p in NOTEBOOKS] == ["00", "01", "02", "03", "04", "05", "06"]
+    assert [p.stem.split("_")[0] for p in NOTEBOOKS] == ["00", "01", "02", "03", "04", "05", "06", "07"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -9,17 +9,26 @@ import numpy as np
 from . import grids
 from .tables import read_table_csv
 
+def _beyond_rows(rows: tuple) -> int:
+    """The rows of Table V or VI: 3 → 2 with and without the prior, the other pairs with it, three baselines per body."""
+    return (2 * len(grids.table5_rows_on(3, 2, rows))
+            + sum(len(grids.table5_rows_on(L, M, rows)) for L, M in grids.TABLE5_JOINTS[1:])
+            + 3 * len({m for _, m in grids.TABLE5_JOINTS}))
+
+
 EXPECTED_ROWS = {
     "table1": len(grids.TABLE1_METHODS) * 2 + 3,  # both action-prior settings + expert/random/zero
     "table2": len(grids.TABLE2_SLOTS) + 3,
     "table3": len(grids.TABLE3_VALUES) + 3,
     "table4": 2 * len(grids.TABLE4_JOINTS) + 3 * len({m for _, m in grids.TABLE4_JOINTS}),  # paper's method + best
-    "table5": 2 * len(grids.table5_rows_on(3, 2)) + sum(len(grids.table5_rows_on(L, M)) for L, M in grids.TABLE5_JOINTS[1:])
-    + 3 * len({m for _, m in grids.TABLE5_JOINTS}),  # 3 → 2 with and without the prior, the pairs with it
+    "table5": _beyond_rows(grids.TABLE5_ROWS),
+    "table6": _beyond_rows(grids.TABLE6_ROWS),
 }
+IMITATED = {"table5_imitated": grids.TABLE5_IMITATED, "table6_imitated": grids.TABLE6_IMITATED}
+"""The tables of what TA imitates: their rows' (method, negatives)."""
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
            "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png",
-           "ta_3to2.mp4")
+           "ta_3to2.mp4", "learning_curves_table6.png", "gate_table6.png")
 
 
 def check_figures(directory: str | Path) -> list[str]:
@@ -42,14 +51,15 @@ def check_figures(directory: str | Path) -> list[str]:
                 problems.append(f"{csv} has {len(table)} rows, expected {rows}")
             elif table["return_mean"].isna().any():
                 problems.append(f"{csv} has rows without a return")
-    imitated = directory / "table5_imitated.csv"
-    if not imitated.exists():
-        problems.append(f"missing {imitated}")
-    else:
+    for name, rows in IMITATED.items():
+        imitated = directory / f"{name}.csv"
+        if not imitated.exists():
+            problems.append(f"missing {imitated}")
+            continue
         table = read_table_csv(imitated)
         runs = len(table) - 1  # the expert's line first
-        if runs < 1 or runs % len(grids.TABLE5_IMITATED):
-            problems.append(f"{imitated} has {runs} runs, expected seeds × {len(grids.TABLE5_IMITATED)} rows")
+        if runs < 1 or runs % len(rows):
+            problems.append(f"{imitated} has {runs} runs, expected seeds × {len(rows)} rows")
         elif table.iloc[1:, 4:].isna().any().any():
             problems.append(f"{imitated} has runs without a separability")
     for name in FIGURES:

@@ -69,16 +69,27 @@ TABLE5_IMITATED = (("gail+shaping+mmd", "sa"), ("gail+common", "ta"), ("gail+gat
 """The (method, negatives) of Table V whose 3 → 2 runs the table of what TA imitates reads: the paper's best, the best
 told the common dims, and the two gates."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
+TABLE6_ROWS = (
+    ("gail+set-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gail+first-joints", {"negatives": "ta"}, False),
+)
+"""Table VI (beyond the paper, not told the layout), as Table V's rows: the set gate, the lean gate whose SA-vs-TA
+test reads the gated dims together, on the gates' settings and constants (chosen for Table V, before it existed),
+on every pair; and on 3 → 2 the diagnostic told the other description of the expert's reach that an M-joint arm
+can copy (its first M joints and the target), with TA as the negatives as ``common``'s best row."""
+TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+first-joints", "ta"))
+"""The (method, negatives) of Table VI whose 3 → 2 runs its table of what TA imitates reads: all of them."""
 
 
-def table5_rows_on(L: int, M: int) -> list[tuple[str, dict]]:
-    """Table V's rows on an L → M pair: (method, settings)."""
-    return [(m, f) for m, f, every_pair in TABLE5_ROWS if every_pair or (L, M) == (3, 2)]
+def table5_rows_on(L: int, M: int, rows: tuple = TABLE5_ROWS) -> list[tuple[str, dict]]:
+    """A table's rows (Table V's unless told) on an L → M pair: (method, settings)."""
+    return [(m, f) for m, f, every_pair in rows if every_pair or (L, M) == (3, 2)]
 
 
-def table5_configs(budget: str, seeds: int, action_prior: float = 1.0, without_prior: tuple = ((3, 2),)) -> list[AILConfig]:
-    """Table V's rows (``table5_rows_on``) on every pair with the action prior, and on ``without_prior`` pairs without
-    it; the same hyperparameters (the defaults of every table) for every row."""
+def table5_configs(budget: str, seeds: int, action_prior: float = 1.0, without_prior: tuple = ((3, 2),),
+                   rows: tuple = TABLE5_ROWS) -> list[AILConfig]:
+    """Table V's rows (or Table VI's, ``rows``) on every pair with the action prior, and on ``without_prior`` pairs
+    without it; the same hyperparameters (the defaults of every table) for every row."""
     cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
     return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
-            for L, M, c in cells for m, fields in table5_rows_on(L, M) for s in range(seeds)]
+            for L, M, c in cells for m, fields in table5_rows_on(L, M, rows) for s in range(seeds)]

@@ -26,12 +26,12 @@ EXPERT_JOINTS = (2, 3, 4, 5, 6)
 
 
 def pipeline_configs(budget: str) -> list[AILConfig]:
-    """Every imitation run of notebooks 01–06 at their default parameters, each once."""
+    """Every imitation run of notebooks 01–07 at their default parameters, each once."""
     seeds, beyond = seeds_for(budget, None), seeds_for(budget, None, beyond=True)
     configs = (grids.table1_configs(budget, seeds) + grids.table2_configs(budget, seeds)
                + grids.table3_configs(budget, seeds) + grids.table4_configs(budget, seeds)
                + grids.table4_configs(budget, seeds, 1.0, "gail+common") + grids.attention_configs(budget, seeds)
-               + grids.table5_configs(budget, beyond))
+               + grids.table5_configs(budget, beyond) + grids.table5_configs(budget, beyond, rows=grids.TABLE6_ROWS))
     return list(dict.fromkeys(configs))
 
 
