@@ -103,22 +103,33 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
     assert list(frame["r_z"][1:4]) == list((runs["ta_ret"][3:] + 12) / 8)
 
 
-def test_check_figures_wants_the_imitated_table_whole(tmp_path):
+@pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED), ("table6_imitated", grids.TABLE6_IMITATED)])
+def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
     from xdimlib.check import check_figures
 
     def problems() -> list[str]:
-        return [p for p in check_figures(tmp_path) if "table5_imitated" in p]
+        return [p for p in check_figures(tmp_path) if name in p]
 
-    assert problems() == [f"missing {tmp_path / 'table5_imitated.csv'}"]
+    assert problems() == [f"missing {tmp_path / f'{name}.csv'}"]
     expert = {"row": "Expert", "seed": "—", "r_z": 1.0, "final distance": 0.02, "a view": 0.7}
-    runs = [{"row": m, "seed": 0, "r_z": 0.5, "final distance": 0.1, "a view": 0.9} for m, _ in grids.TABLE5_IMITATED]
-    tables.write_frame(pd.DataFrame([expert, *runs]), tmp_path, "table5_imitated", "06", "quick", "imitated")
+    runs = [{"row": m, "seed": 0, "r_z": 0.5, "final distance": 0.1, "a view": 0.9} for m, _ in rows]
+    tables.write_frame(pd.DataFrame([expert, *runs]), tmp_path, name, "06", "quick", "imitated")
     assert problems() == []
-    tables.write_frame(pd.DataFrame([expert, *runs[1:]]), tmp_path, "table5_imitated", "06", "quick", "imitated")
-    assert problems() == [f"{tmp_path / 'table5_imitated.csv'} has 3 runs, expected seeds × 4 rows"]
+    tables.write_frame(pd.DataFrame([expert, *runs, runs[0]]), tmp_path, name, "06", "quick", "imitated")
+    assert problems() == [f"{tmp_path / f'{name}.csv'} has {len(rows) + 1} runs, expected seeds × {len(rows)} rows"]
     tables.write_frame(pd.DataFrame([expert, *runs[:-1], {**runs[-1], "a view": float("nan")}]), tmp_path,
-                       "table5_imitated", "06", "quick", "imitated")
-    assert problems() == [f"{tmp_path / 'table5_imitated.csv'} has runs without a separability"]
+                       name, "06", "quick", "imitated")
+    assert problems() == [f"{tmp_path / f'{name}.csv'} has runs without a separability"]
+
+
+def test_check_figures_wants_table_vi_with_a_row_per_cell(tmp_path):
+    from xdimlib.check import EXPECTED_ROWS, check_figures
+
+    # the set gate on 3 → 2 (with and without the prior) and the four other pairs, first-joints on 3 → 2 twice,
+    # three baselines for each of the agent bodies 2, 3, 4
+    assert EXPECTED_ROWS["table6"] == 2 + 4 + 2 + 9
+    assert f"missing {tmp_path / 'table6.csv'}" in check_figures(tmp_path)
+    assert f"missing or empty {tmp_path / 'gate_table6.png'}" in check_figures(tmp_path)
 
 
 def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):
