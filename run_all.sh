@@ -103,7 +103,7 @@ run_pipeline() {
     "$PY" -m xdimlib.plan --efficiency --since "$t0" --wall "$((SECONDS - start))" --cores "${jobs:-$(nproc)}" \
       --raw "$raw" | sed 's/^/run_all.sh: /'
   fi
-  echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in $ROOT/results"
+  echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in ${XDIM_RESULTS:-$ROOT/results}"
 }
 
 run_lab() {
