@@ -9,6 +9,7 @@ import numpy as np
 from . import grids
 from .tables import read_table_csv
 
+
 def _beyond_rows(rows: tuple) -> int:
     """The rows of Table V or VI: 3 → 2 with and without the prior, the other pairs with it, three baselines per body."""
     return (2 * len(grids.table5_rows_on(3, 2, rows))
