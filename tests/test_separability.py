@@ -61,6 +61,8 @@ def test_finished_runs_are_scored_against_their_source_expert(tiny_copy):
     # common's discriminator reads exactly the fingertip and target
     assert all(s[separability.DISCRIMINATOR] == s["fingertip and target"] for s in seen)
     assert all(0.0 <= v <= 1.0 for s in seen for v in s.values())
+    for folder in folders:
+        (folder / "views-8.json").unlink()
     assert seen == separability.imitated_views(folders, episodes=8)  # deterministic
     expert, _, _ = runs.imitation_policies(folders[0])
     source = separability.held_out_states(policy_fn(expert), 3, episodes=8)
@@ -80,3 +82,24 @@ def test_the_discriminators_view_is_what_its_gate_keeps_of_the_shaped_states(rng
     shaped = StateShaper(3, 2, 1, "on-manifold")(ta)
     assert separability.discriminator_view(disc, se, ta) == separability.separability(se, shaped)  # every dim, shaped
     assert np.isnan(separability.discriminator_view(Discriminator(AILConfig(method="gail+cca"), demos), se, ta))
+
+
+def test_a_runs_views_are_kept_reused_and_measured_again_when_damaged_or_stale(tiny_copy, monkeypatch, capsys):
+    config = AILConfig(method="gail+common", negatives="ta", steps=800, curve_episodes=4,
+                       ppo=PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1))
+    runs.run_imitation(config, runs.imitation_inputs(config, TINY_BUDGET, tiny_copy, progress=False), tiny_copy,
+                       progress=False)
+    folder = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
+    first = separability.imitated_views([folder], episodes=8)
+    kept = folder / "views-8.json"
+    assert kept.exists()
+    measure = separability.held_out_states
+    calls = []
+    monkeypatch.setattr(separability, "held_out_states", lambda *a, **k: calls.append(a) or measure(*a, **k))
+    assert separability.imitated_views([folder], episodes=8) == first and calls == []  # reused: nothing rolled out
+    kept.write_text('{"views": ')  # damaged: named, moved aside, measured again
+    assert separability.imitated_views([folder], episodes=8) == first and len(calls) == 2
+    assert f"{kept}" in capsys.readouterr().err and (folder / "views-8.json.corrupt-1").exists()
+    monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # measured with other settings: again
+    again = separability.imitated_views([folder], episodes=8)
+    assert len(calls) == 4 and set(again[0]) == set(first[0])

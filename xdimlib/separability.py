@@ -18,12 +18,14 @@ import torch
 import torch.nn.functional as F
 
 from .ail import Discriminator
+from .cache import move_aside, run_lock
 from .envs import StateLayout
 from .evaluate import Policy, rollout
 from .experts import load_expert
 from .methods import Normalizer, mlp
 from .ppo import policy_fn
 from .runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from .storage import CorruptFileError, read_json, write_json
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
     "fingertip and target": lambda layout, m: layout.common,
@@ -96,19 +98,44 @@ def discriminator_view(disc: Discriminator, source: np.ndarray, target: np.ndarr
     return separability(*(np.asarray(v, dtype=np.float32) for v in seen))
 
 
+def stored_views(path: Path, settings: dict) -> dict[str, float] | None:
+    """A run's views kept by :func:`imitated_views`, or None where there are none measured with ``settings``; a damaged
+    file raises CorruptFileError."""
+    if not path.exists():
+        return None
+    stored = read_json(path)
+    names = [*VIEWS, DISCRIMINATOR]
+    if not (isinstance(stored, dict) and isinstance(stored.get("views"), dict) and list(stored["views"]) == sorted(names)
+            and all(isinstance(v, float) for v in stored["views"].values())):
+        raise CorruptFileError(f"{path} does not hold a run's separability in {names}")
+    return {n: stored["views"][n] for n in names} if stored.get("settings") == settings else None
+
+
 def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> list[dict[str, float]]:
     """Each finished imitation run's TA against its source expert: ``views`` and ``DISCRIMINATOR``; an expert's
-    states are rolled out once."""
+    states are rolled out once. Each run's are kept in its folder (``views-<episodes>.json``, with the settings
+    they were measured with) and reused while those hold; a damaged file is moved aside and measured again."""
+    settings = {"episodes": episodes, "every": EVERY, "steps": STEPS}
     experts: dict[Path, np.ndarray] = {}
     seen = []
     for run in map(Path, run_folders):
-        expert, ta, config = imitation_policies(run)
-        L, M, folder = int(config["expert_joints"]), int(config["agent_joints"]), source_expert_dir(run)
-        if folder not in experts:
-            experts[folder] = held_out_states(policy_fn(expert), L, episodes)
-        target = held_out_states(policy_fn(ta), M, episodes)
-        seen.append({**views(experts[folder], L, target, M),
-                     DISCRIMINATOR: discriminator_view(imitation_discriminator(run), experts[folder], target)})
+        path = run / f"views-{episodes}.json"
+        with run_lock(run):
+            try:
+                stored = stored_views(path, settings)
+            except CorruptFileError as err:
+                move_aside(path, str(err), then="measuring again")
+                stored = None
+            if stored is None:
+                expert, ta, config = imitation_policies(run)
+                L, M, folder = int(config["expert_joints"]), int(config["agent_joints"]), source_expert_dir(run)
+                if folder not in experts:
+                    experts[folder] = held_out_states(policy_fn(expert), L, episodes)
+                target = held_out_states(policy_fn(ta), M, episodes)
+                stored = {**views(experts[folder], L, target, M),
+                          DISCRIMINATOR: discriminator_view(imitation_discriminator(run), experts[folder], target)}
+                write_json(path, {"settings": settings, "views": stored})
+        seen.append(stored)
     return seen
 
 
