@@ -9,8 +9,8 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
-  ``gate``, ``lean-gate`` and ``set-gate`` (beyond the paper: shaping with a learned gate per dim
-  that closes the dims telling SA from TA), ``cca`` and ``ae`` (separate extractors for the L- and
+  ``gate``, ``lean-gate``, ``set-gate`` and ``match-gate`` (beyond the paper: shaping with a learned gate per
+  dim that closes the dims telling SA, or SE, from TA), ``cca`` and ``ae`` (separate extractors for the L- and
   M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
   the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
@@ -343,6 +343,10 @@ class Gate(Shaping):
         """The gates' adversary, telling SA's gated states (0) from TA's (1): a classifier per dim."""
         return PerDimClassifier(dim, hidden)
 
+    def against(self, x_sa: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """The states the adversary tells TA's from (class 0), given a batch of SA's standardised next states: SA's."""
+        return x_sa
+
     def body_losses(self, sa: torch.Tensor, ta: torch.Tensor) -> torch.Tensor:
         """The adversary's losses on a batch of gated states, one per test (per dim here); the gates get their
         gradient reversed."""
@@ -383,7 +387,7 @@ class Gate(Shaping):
         for _ in range(c.steps):
             i_sa, i_ta = (torch.randint(x.shape[0], (b,), generator=generator) for x in (x_sa, x_ta))
             g = torch.sigmoid(self.gate)
-            tests = self.body_losses(self.gated(x_sa[i_sa], g), self.gated(x_ta[i_ta], g))
+            tests = self.body_losses(self.gated(self.against(x_sa[i_sa], generator), g), self.gated(x_ta[i_ta], g))
             paid, paid_metrics = self.price(g, x_sa[i_sa], generator)
             loss = tests.sum() + paid
             self.gate_optimizer.zero_grad(set_to_none=True)
@@ -455,6 +459,20 @@ class SetGate(LeanGate):
     def body_test(self, dim: int, hidden: int) -> nn.Module:
         """One classifier on the whole gated state."""
         return mlp(dim, hidden, 1)
+
+
+class MatchGate(SetGate):
+    """Beyond the paper: the set gate whose adversary tells TA's states from the expert's, not from SA's.
+
+    The probe keeps open what tells SE from SA (a learner of the expert's body); the adversary, reversed, shuts
+    what tells SE from TA. So a set of dims stays open where TA comes as near the expert as a learner of the
+    expert's own body does: the description the target body can match, whichever dims carry it."""
+
+    name, label = "match-gate", "{head}+StateShaping+match gate"
+
+    def against(self, x_sa: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """SE's standardised states, as many as SA's batch."""
+        return self.demo_states[torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)]
 
 
 class CCA(FeatureExtractor):
@@ -715,7 +733,8 @@ class Mmd(Aligner):
 HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
                                                   "common": Common, "gate": Gate, "lean-gate": LeanGate,
-                                                  "set-gate": SetGate, "first-joints": FirstJoints,
+                                                  "set-gate": SetGate, "match-gate": MatchGate,
+                                                  "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
 
