@@ -362,6 +362,27 @@ def test_set_gate_shuts_one_of_two_dims_the_bodies_share_only_one_at_a_time(rng,
     assert sum(open_) == (2 if method == "gail+lean-gate" else 1)
 
 
+@pytest.mark.parametrize("method, kept, shut", [("gail+set-gate", "y_f", "x_f"), ("gail+match-gate", "x_f", "y_f")])
+def test_match_gate_keeps_what_ta_matches_of_the_expert_and_set_gate_what_ta_shares_with_sa(rng, monkeypatch,
+                                                                                              method, kept, shut):
+    """SE apart from SA on x_f and y_f; TA where SE is on x_f and where SA is on y_f. The set gate (SA against TA)
+    shuts x_f, on which the learners differ, and keeps y_f; the match gate (SE against TA) keeps x_f, on which TA
+    is the expert's, and shuts y_f."""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    L, M = StateLayout(3), StateLayout(2)
+    demos = rng.normal(size=(400, 15)).astype(np.float32)
+    demos[:, [L.names.index("x_f"), L.names.index("y_f")]] += 3.0
+    ex = Discriminator(AILConfig(method=method, negatives="sa+ta", insert_value="on-manifold"), demos).extractor
+    sa_obs = rng.normal(size=(400, 15)).astype(np.float32)
+    ta_obs = rng.normal(size=(400, 12)).astype(np.float32)
+    ta_obs[:, M.names.index("x_f")] += 3.0
+    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(100):
+        row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    assert row[f"gate[{shut}]"] < 0.5 < row[f"gate[{kept}]"]
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""
