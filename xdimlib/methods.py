@@ -340,7 +340,7 @@ class Gate(Shaping):
         self.noise = torch.Generator().manual_seed(streams(config.seed, IMITATION_STREAMS)["gate"])
 
     def body_test(self, dim: int, hidden: int) -> nn.Module:
-        """The gates' adversary, telling SA's gated states (0) from TA's (1): a classifier per dim."""
+        """The gates' adversary, telling the gated states of :meth:`against` (0) from TA's (1): a classifier per dim."""
         return PerDimClassifier(dim, hidden)
 
     def against(self, x_sa: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
@@ -379,7 +379,7 @@ class Gate(Shaping):
         return [p for n, p in self.named_parameters() if not n.startswith(self.FIT_ONLY)]
 
     def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """``disc.steps`` minibatch steps of the gates' adversary and, reversed, the gates; SA is class 0."""
+        """``disc.steps`` minibatch steps of the gates' adversary and, reversed, the gates; TA is class 1."""
         c = self.config.disc
         x_sa = self.norm(self.prepare(flat_states(sa.next_obs), "sa"))
         x_ta = self.norm(self.prepare(flat_states(ta.next_obs), "ta", ta.episode.reshape(-1)))
@@ -452,7 +452,8 @@ class SetGate(LeanGate):
     where its M joint angles put it, an L-joint arm's is not. With one classifier (two FC layers) on every gated dim
     at once, the gates must leave a set of dims whose joint distribution SA and TA share, so of the fingertip and
     the first M joints, which an M-joint arm can match each alone but not both, one is shut; the open price and
-    the probe (SE vs SA) choose which: the fewer dims that tell the expert from a learner of its body."""
+    the probe (SE vs SA) choose which: the fewer dims that tell the expert from a learner of its body. (Measured,
+    Table VI: what it leaves is TA's joint velocities with the target, and the fingertip only on 3 → 2.)"""
 
     name, label = "set-gate", "{head}+StateShaping+set gate"
 
@@ -466,7 +467,8 @@ class MatchGate(SetGate):
 
     The probe keeps open what tells SE from SA (a learner of the expert's body); the adversary, reversed, shuts
     what tells SE from TA. So a set of dims stays open where TA comes as near the expert as a learner of the
-    expert's own body does: the description the target body can match, whichever dims carry it."""
+    expert's own body does: the description the target body can match, whichever dims carry it. (Measured,
+    Table VI: it chooses before TA has learned, and shuts the fingertip.)"""
 
     name, label = "match-gate", "{head}+StateShaping+match gate"
 
