@@ -287,7 +287,8 @@ def test_first_joints_reads_joints_1_to_m_and_the_target_of_each_body(rng):
     assert ex.features(ta, "ta").shape == (4, config.disc.hidden)
 
 
-def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator, tie: tuple[str, str] | None = None) -> dict[str, float]:
+def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator,
+                       tie: tuple[str, str] | None = None) -> dict[str, float]:
     """100 fits of a gate on SA and TA states alike on the common dims and apart on the joints; the last row.
     ``tie``: two common dims that are one value in TA's states and independent in SA's (alike one at a time)."""
     common = rng.normal(size=(400, 6)).astype(np.float32)
@@ -296,7 +297,12 @@ def _fit_on_two_bodies(ex: methods.Gate, rng: np.random.Generator, tie: tuple[st
     if tie:
         a, b = (StateLayout(2).names.index(n) for n in tie)
         ta_obs[:, b] = ta_obs[:, a]
-    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
+    return _fit(ex, sa_obs, ta_obs)
+
+
+def _fit(ex: methods.Gate, sa_obs: np.ndarray, ta_obs: np.ndarray) -> dict[str, float]:
+    """100 fits of a gate on one batch each of SA's and TA's next states; the last row."""
+    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((len(obs), 1), int))  # noqa: E731
     generator = torch.Generator().manual_seed(0)
     for _ in range(100):
         row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
@@ -376,10 +382,7 @@ def test_match_gate_keeps_what_ta_matches_of_the_expert_and_set_gate_what_ta_sha
     sa_obs = rng.normal(size=(400, 15)).astype(np.float32)
     ta_obs = rng.normal(size=(400, 12)).astype(np.float32)
     ta_obs[:, M.names.index("x_f")] += 3.0
-    rollout = lambda obs: SimpleNamespace(next_obs=obs[:, None], episode=np.zeros((400, 1), int))  # noqa: E731
-    generator = torch.Generator().manual_seed(0)
-    for _ in range(100):
-        row = ex.fit(rollout(sa_obs), rollout(ta_obs), generator)
+    row = _fit(ex, sa_obs, ta_obs)
     assert row[f"gate[{shut}]"] < 0.5 < row[f"gate[{kept}]"]
 
 

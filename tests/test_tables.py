@@ -103,7 +103,8 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
     assert list(frame["r_z"][1:4]) == list((runs["ta_ret"][3:] + 12) / 8)
 
 
-@pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED), ("table6_imitated", grids.TABLE6_IMITATED)])
+@pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED),
+                                        ("table6_imitated", grids.TABLE6_IMITATED)])
 def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
     from xdimlib.check import check_figures
 

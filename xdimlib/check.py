@@ -11,7 +11,8 @@ from .tables import read_table_csv
 
 
 def _beyond_rows(rows: tuple) -> int:
-    """The rows of Table V or VI: 3 → 2 with and without the prior, the other pairs with it, three baselines per body."""
+    """The rows of Table V or VI: 3 → 2 with and without the prior, the other pairs with it, three baselines
+    per body."""
     return (2 * len(grids.table5_rows_on(3, 2, rows))
             + sum(len(grids.table5_rows_on(L, M, rows)) for L, M in grids.TABLE5_JOINTS[1:])
             + 3 * len({m for _, m in grids.TABLE5_JOINTS}))

@@ -105,8 +105,8 @@ def stored_views(path: Path, settings: dict) -> dict[str, float] | None:
         return None
     stored = read_json(path)
     names = [*VIEWS, DISCRIMINATOR]
-    if not (isinstance(stored, dict) and isinstance(stored.get("views"), dict) and list(stored["views"]) == sorted(names)
-            and all(isinstance(v, float) for v in stored["views"].values())):
+    if not (isinstance(stored, dict) and isinstance(stored.get("views"), dict)
+            and list(stored["views"]) == sorted(names) and all(isinstance(v, float) for v in stored["views"].values())):
         raise CorruptFileError(f"{path} does not hold a run's separability in {names}")
     return {n: stored["views"][n] for n in names} if stored.get("settings") == settings else None
 
