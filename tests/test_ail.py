@@ -386,6 +386,35 @@ def test_match_gate_keeps_what_ta_matches_of_the_expert_and_set_gate_what_ta_sha
     assert row[f"gate[{shut}]"] < 0.5 < row[f"gate[{kept}]"]
 
 
+def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies_differ(rng, monkeypatch):
+    """SE apart from SA on x_f and y_f; a second expert, of 4 joints, is SE's on x_f and elsewhere on y_f, and far
+    off on its last joint, which an L-joint arm at its base does not read: the two-expert gate keeps x_f and shuts
+    y_f, whatever TA does; without the second expert's demonstrations it cannot fit."""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    L, N = StateLayout(3), StateLayout(4)
+    demos = rng.normal(size=(400, 15)).astype(np.float32)
+    demos[:, [L.names.index("x_f"), L.names.index("y_f")]] += 3.0
+    second = rng.normal(size=(400, 18)).astype(np.float32)
+    second[:, N.names.index("x_f")] += 3.0
+    second[:, N.joint(4)] += 50.0
+    config = AILConfig(method="gail+experts-gate", negatives="sa+ta", insert_value="on-manifold")
+    assert config.second_expert_joints == 4
+    ex = Discriminator(config, demos, second).extractor
+    row = _fit(ex, rng.normal(size=(400, 15)).astype(np.float32), rng.normal(size=(400, 12)).astype(np.float32))
+    assert row["gate[y_f]"] < 0.5 < row["gate[x_f]"]
+    blind = Discriminator(config, demos).extractor  # a finished run's D is loaded so
+    with pytest.raises(ValueError, match="fits on a second expert's demonstrations: none were given"):
+        _fit(blind, demos, demos[:, :12])
+    with pytest.raises(ValueError, match="needs the demonstrations of a second expert \\(4 joints\\)"):
+        AILTrainer(config, demos[None], demos[None], demos[None, :, :3])
+    with pytest.raises(ValueError, match="the second expert's demos have width 15, expected 18 for 4 joints"):
+        AILTrainer(config, demos[None], demos[None], demos[None, :, :3], demos[None])
+    with pytest.raises(ValueError, match="gail\\+set-gate reads no second expert's demonstrations"):
+        AILTrainer(AILConfig(method="gail+set-gate"), demos[None], demos[None], demos[None, :, :3], second[None])
+    with pytest.raises(ValueError, match="expert of L \\+ 1 joints: expert_joints=6 must be at most 5"):
+        AILConfig(method="gail+experts-gate", expert_joints=6).validate()
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

@@ -89,6 +89,9 @@ def test_state_layout_indices():
     np.testing.assert_array_equal(layout.group("vel"), [6, 7, 8])
     np.testing.assert_array_equal(layout.common, np.arange(9, 15))
     np.testing.assert_array_equal(layout.first_joints(2), [0, 3, 6, 1, 4, 7, 12, 13, 14])
+    np.testing.assert_array_equal(layout.base_joints(2), [0, 1, 3, 4, 6, 7, 9, 10, 11, 12, 13, 14])
+    four = StateLayout(4)
+    assert [four.names[i] for i in four.base_joints(3)] == layout.names
     with pytest.raises(ValueError, match="joint must be in 1..3"):
         layout.joint(4)
     with pytest.raises(ValueError, match="num_joints"):

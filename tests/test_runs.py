@@ -1,6 +1,7 @@
 """Imitation runs through the cache: every method end to end, a registered toy method, resume, sweeps."""
 
 import dataclasses
+import json
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -157,6 +158,23 @@ def test_ta_negatives_train_no_source_agent(tiny_copy):
 def test_gwil_runs_end_to_end(tiny_copy):
     final = imitate(small("gwil+raw", steps=800, action_prior=1.0), tiny_copy)
     assert final["method"] == "gwil+raw" and final["env_steps"] == 800 and np.isfinite(final["ta_ret"])
+
+
+def test_the_two_expert_gate_trains_its_second_expert_and_is_checked_against_its_demos(tiny_copy, capsys):
+    """A sweep of the two-expert gate on 3 → 2 trains the 4-joint expert first; the run's identity and final.json
+    name its demonstrations, and changed ones invalidate the run as the source expert's do."""
+    config = small("gail+experts-gate", negatives="sa+ta", insert_value="on-manifold", steps=800)
+    [final] = sweeps.run_sweep([config], TINY_BUDGET, tiny_copy, jobs=1)
+    second = runs.expert_dir(runs.expert_config(4, 0, TINY_BUDGET), tiny_copy) / "demos-100" / "demos.json"
+    assert final["second_demos_sha256"] == read_json(second)["sha256"] != final["demos_sha256"]
+    saved = read_json(runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "config.json")
+    assert saved["second_demos"]["expert"]["expert"]["joints"] == 4
+    assert "second_demos" not in runs.imitation_spec(small(), TINY_BUDGET)  # other runs keep their identity
+    assert runs.finished_imitation(config, TINY_BUDGET, tiny_copy) == final
+    meta = read_json(second)
+    second.write_text(json.dumps({**meta, "sha256": "0" * 64}))
+    assert runs.finished_imitation(config, TINY_BUDGET, tiny_copy) is None
+    assert "the demonstrations changed since this run was trained" in capsys.readouterr().err
 
 
 def test_an_undefined_ratio_is_nan_with_a_line_on_stderr_unless_a_sweep_asks_not(capsys):

@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from . import options
-from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from .envs import EPISODE_STEPS, MAX_JOINTS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, Rollout, policy_fn
@@ -99,6 +99,11 @@ class AILConfig:
     def components(self) -> Method:
         return parse_method(self.method)
 
+    @property
+    def second_expert_joints(self) -> int | None:
+        """The joints of the second source expert whose demonstrations the extractor reads (L + 1), or None."""
+        return self.expert_joints + 1 if self.components.extractor.second_expert else None
+
     def validate(self) -> None:
         """Fail before any training, naming the field."""
         method = parse_method(self.method)
@@ -106,6 +111,9 @@ class AILConfig:
         M = check_num_joints(self.agent_joints, "agent_joints")
         if M > L:
             raise ValueError(f"agent_joints={M} must not exceed expert_joints={L}")
+        if method.extractor.second_expert and L + 1 > MAX_JOINTS:
+            raise ValueError(f"{method.extractor.name} reads the demonstrations of an expert of L + 1 joints: "
+                             f"expert_joints={L} must be at most {MAX_JOINTS - 1}")
         resolve_slots(self.insert_slot, L, M)
         check_value(self.insert_value)
         if self.negatives not in NEGATIVES:
@@ -151,11 +159,12 @@ class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""
 
-    def __init__(self, config: AILConfig, demos_obs: np.ndarray):
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
         super().__init__()
         method = config.components
         self.config = config
-        self.extractor = method.extractor(config, demos_obs)
+        second = {"second_obs": second_obs} if method.extractor.second_expert else {}
+        self.extractor = method.extractor(config, demos_obs, **second)
         self.head = method.head(self.extractor.out_dim, config)
         self.aligner = method.aligner(self.extractor.out_dim, config) if method.aligner else None
         params = self.extractor.discriminator_parameters() + [
@@ -215,7 +224,8 @@ class AILTrainer:
 
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")
 
-    def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray):
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray,
+                 second_obs: np.ndarray | None = None):
         config.validate()
         self.config = config
         method = config.components
@@ -223,6 +233,13 @@ class AILTrainer:
         if demos_obs.shape[-1] != StateLayout(L).dim:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
+        if second_obs is None and config.second_expert_joints is not None:
+            raise ValueError(f"{config.method} needs the demonstrations of a second expert ({L + 1} joints)")
+        if second_obs is not None and config.second_expert_joints is None:
+            raise ValueError(f"{config.method} reads no second expert's demonstrations")
+        if second_obs is not None and second_obs.shape[-1] != StateLayout(L + 1).dim:
+            raise ValueError(f"the second expert's demos have width {second_obs.shape[-1]}, expected "
+                             f"{StateLayout(L + 1).dim} for {L + 1} joints")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
@@ -237,7 +254,7 @@ class AILTrainer:
         self.se_actions = _flat(demos_actions).float()
         self.se_shape = demos_obs.shape[:2]  # (episodes, steps)
         with torch_seeded(seeds["discriminator"]):
-            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]))
+            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])
         self.iteration = 0
 

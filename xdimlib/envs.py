@@ -101,6 +101,13 @@ class StateLayout:
         """Indices of joints 1..m ([cos θj, sin θj, θ̇j] each, in order) and then the target."""
         return np.concatenate([*(self.joint(j) for j in range(1, m + 1)), self.target])
 
+    def base_joints(self, m: int) -> np.ndarray:
+        """Indices that give this state the m-joint layout of its first m joints: their cos, sin and θ̇ groups, then
+        the common dims (the state as an m-joint arm at the same base would read it, the last joints dropped)."""
+        if not 1 <= m <= self.num_joints:
+            raise ValueError(f"m must be in 1..{self.num_joints}, got {m!r}")
+        return np.concatenate([self.group(g)[:m] for g in self.GROUPS] + [self.common])
+
     @property
     def names(self) -> list[str]:
         """The paper's dimension names (eq. (12)), e.g. 'cos θ1', 'θ̇2', 'x_f'."""

@@ -9,8 +9,8 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
-  ``gate``, ``lean-gate``, ``set-gate`` and ``match-gate`` (beyond the paper: shaping with a learned gate per
-  dim that closes the dims telling SA, or SE, from TA), ``cca`` and ``ae`` (separate extractors for the L- and
+  ``gate``, ``lean-gate``, ``set-gate``, ``match-gate`` and ``experts-gate`` (beyond the paper: shaping with a
+  learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert of another body), ``cca`` and ``ae`` (separate extractors for the L- and
   M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
   the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
@@ -166,6 +166,9 @@ class FeatureExtractor(nn.Module):
     """TA's states are shaped (``insert_slot`` and ``insert_value`` apply)."""
     needs_sa: ClassVar[bool] = False
     """:meth:`fit` reads SA's rollouts (so SA is trained whatever the negatives); implied by ``paired``."""
+    second_expert: ClassVar[bool] = False
+    """It reads the demonstrations of a second source expert, of L + 1 joints (``AILConfig.second_expert_joints``),
+    given to its constructor as ``second_obs``."""
     heads: ClassVar[tuple[str, ...] | None] = None
     """The heads it serves (None: every head)."""
     SETTINGS: ClassVar[tuple[str, ...]] = ()
@@ -340,19 +343,21 @@ class Gate(Shaping):
         self.noise = torch.Generator().manual_seed(streams(config.seed, IMITATION_STREAMS)["gate"])
 
     def body_test(self, dim: int, hidden: int) -> nn.Module:
-        """The gates' adversary, telling the gated states of :meth:`against` (0) from TA's (1): a classifier per dim."""
+        """The gates' adversary, telling the two groups of :meth:`compared` apart: a classifier per dim."""
         return PerDimClassifier(dim, hidden)
 
-    def against(self, x_sa: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """The states the adversary tells TA's from (class 0), given a batch of SA's standardised next states: SA's."""
-        return x_sa
+    def compared(self, x_sa: torch.Tensor, x_ta: torch.Tensor,
+                 generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """The states the adversary tells apart (class 0, class 1), given a batch of SA's and one of TA's standardised
+        next states: SA's and TA's."""
+        return x_sa, x_ta
 
-    def body_losses(self, sa: torch.Tensor, ta: torch.Tensor) -> torch.Tensor:
-        """The adversary's losses on a batch of gated states, one per test (per dim here); the gates get their
-        gradient reversed."""
-        d_sa, d_ta = self.domain(grad_reverse(sa)), self.domain(grad_reverse(ta))
-        return (F.binary_cross_entropy_with_logits(d_sa, torch.zeros_like(d_sa), reduction="none")
-                + F.binary_cross_entropy_with_logits(d_ta, torch.ones_like(d_ta), reduction="none")).mean(0)
+    def body_losses(self, zero: torch.Tensor, one: torch.Tensor) -> torch.Tensor:
+        """The adversary's losses on a batch of gated states of each class, one per test (per dim here); the gates
+        get their gradient reversed."""
+        d_0, d_1 = self.domain(grad_reverse(zero)), self.domain(grad_reverse(one))
+        return (F.binary_cross_entropy_with_logits(d_0, torch.zeros_like(d_0), reduction="none")
+                + F.binary_cross_entropy_with_logits(d_1, torch.ones_like(d_1), reduction="none")).mean(0)
 
     def gated(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         """g·x + (1 − g)·ε on standardised states."""
@@ -379,7 +384,7 @@ class Gate(Shaping):
         return [p for n, p in self.named_parameters() if not n.startswith(self.FIT_ONLY)]
 
     def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
-        """``disc.steps`` minibatch steps of the gates' adversary and, reversed, the gates; TA is class 1."""
+        """``disc.steps`` minibatch steps of the gates' adversary and, reversed, the gates."""
         c = self.config.disc
         x_sa = self.norm(self.prepare(flat_states(sa.next_obs), "sa"))
         x_ta = self.norm(self.prepare(flat_states(ta.next_obs), "ta", ta.episode.reshape(-1)))
@@ -387,7 +392,7 @@ class Gate(Shaping):
         for _ in range(c.steps):
             i_sa, i_ta = (torch.randint(x.shape[0], (b,), generator=generator) for x in (x_sa, x_ta))
             g = torch.sigmoid(self.gate)
-            tests = self.body_losses(self.gated(self.against(x_sa[i_sa], generator), g), self.gated(x_ta[i_ta], g))
+            tests = self.body_losses(*(self.gated(x, g) for x in self.compared(x_sa[i_sa], x_ta[i_ta], generator)))
             paid, paid_metrics = self.price(g, x_sa[i_sa], generator)
             loss = tests.sum() + paid
             self.gate_optimizer.zero_grad(set_to_none=True)
@@ -472,9 +477,37 @@ class MatchGate(SetGate):
 
     name, label = "match-gate", "{head}+StateShaping+match gate"
 
-    def against(self, x_sa: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """SE's standardised states, as many as SA's batch."""
-        return self.demo_states[torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)]
+    def compared(self, x_sa: torch.Tensor, x_ta: torch.Tensor,
+                 generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """SE's standardised states (as many as SA's batch) and TA's."""
+        return self.demo_states[torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)], x_ta
+
+
+class ExpertsGate(SetGate):
+    """Beyond the paper: the set gate whose adversary tells the expert's states from a second expert's, of another body.
+
+    What two experts of different bodies share is what their task is, not how their bodies do it: an L- and an
+    (L + 1)-joint arm that both reach put their fingertips alike and their joints differently. So the adversary,
+    reversed, reads SE's demonstrations against those of an (L + 1)-joint expert, seen as an L-joint arm at the
+    same base would read them (:meth:`StateLayout.base_joints`: its last joint dropped), and shuts what tells the two
+    experts apart; the probe and the open price keep, of the rest, what tells SE from SA. It needs a second
+    expert's demonstrations, and is not told which dims are common; SA and TA are not compared."""
+
+    name, label, second_expert = "experts-gate", "{head}+StateShaping+two-expert gate", True
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
+        super().__init__(config, demos_obs)
+        base = StateLayout(config.expert_joints + 1).base_joints(config.expert_joints)
+        self.second_states = (None if second_obs is None  # a finished run's D, loaded without fitting again
+                              else self.norm(torch.as_tensor(flat_states(second_obs)[:, base]).float()))
+
+    def compared(self, x_sa: torch.Tensor, x_ta: torch.Tensor,
+                 generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """SE's and the second expert's standardised states, as many as SA's batch each."""
+        if self.second_states is None:
+            raise ValueError("the two-expert gate fits on a second expert's demonstrations: none were given")
+        return tuple(x[torch.randint(x.shape[0], (x_sa.shape[0],), generator=generator)]  # type: ignore[return-value]
+                     for x in (self.demo_states, self.second_states))
 
 
 class CCA(FeatureExtractor):
@@ -736,6 +769,7 @@ HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
                                                   "common": Common, "gate": Gate, "lean-gate": LeanGate,
                                                   "set-gate": SetGate, "match-gate": MatchGate,
+                                                  "experts-gate": ExpertsGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}

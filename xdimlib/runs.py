@@ -102,14 +102,23 @@ class ImitationInputs:
     """The budget of the experts these come from (final.json records its name)."""
     demos: Demos
     refs: dict[str, float]
+    second: Demos | None = None
+    """A second source expert's demonstrations, where the method reads them (``AILConfig.second_expert_joints``)."""
+
+
+def source_joints(config: AILConfig) -> dict[str, int]:
+    """The experts whose demonstrations a run reads: final.json's sha256 key of each → its joints."""
+    second = config.second_expert_joints
+    return {"demos_sha256": config.expert_joints, **({"second_demos_sha256": second} if second else {})}
 
 
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
-    """Get (training where missing) the source expert's demonstrations and the references of TA's body."""
-    demos = load_demos(get_demos(expert_config(config.expert_joints, 0, budget), results, progress=progress,
-                                 wait=wait))
-    return ImitationInputs(get_budget(budget), demos, reference_scores(config.agent_joints, budget, results, wait, progress))
+    """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
+    demos = [load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
+             for j in source_joints(config).values()]
+    return ImitationInputs(get_budget(budget), demos[0], reference_scores(config.agent_joints, budget, results, wait,
+                                                                          progress), *demos[1:])
 
 
 def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
@@ -119,6 +128,8 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
             "demos": {"expert": expert_spec(expert_config(config.expert_joints, 0, budget)),
                       "episodes": DEMO_EPISODES, "seed": DEMO_SEED},
+            **({"second_demos": {"expert": expert_spec(expert_config(config.second_expert_joints, 0, budget)),
+                                 "episodes": DEMO_EPISODES, "seed": DEMO_SEED}} if config.second_expert_joints else {}),
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
 
 
@@ -138,10 +149,11 @@ def safe_ratio(r_method: float, r_expert: float, r_baseline: float, warn: bool =
         return float("nan")
 
 
-def _demos_match(sha256: str):
-    """A final.json check: the run was trained on the demonstrations whose arrays have this sha256."""
+def _demos_match(sha256: dict[str, str]):
+    """A final.json check: the run was trained on the demonstrations whose arrays have these sha256 (final.json's key
+    of each → its sha256)."""
     def check(final: dict) -> None:
-        if final["demos_sha256"] != sha256:
+        if any(final.get(key) != value for key, value in sha256.items()):
             raise CorruptFileError("the demonstrations changed since this run was trained")
     return check
 
@@ -156,6 +168,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     config.validate()
     directory = imitation_dir(config, inputs.budget, results)
     refs, demos = inputs.refs, inputs.demos
+    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), (demos, inputs.second))}
 
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
         scores, artefacts = trainer.finish(directory)
@@ -165,17 +178,18 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
                  "budget": inputs.budget.name, **scores,
                  "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"], warn_undefined_ratio),
                  "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"], warn_undefined_ratio),
-                 **{f"ref_{k}": v for k, v in refs.items()}, "demos_sha256": demos.meta["sha256"]}, artefacts)
+                 **{f"ref_{k}": v for k, v in refs.items()}, **shas}, artefacts)
 
     def run(directory: Path) -> dict:
-        trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions)
+        trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions,
+                             inputs.second.obs if inputs.second else None)
         schedule = Schedule(config.steps, max(config.steps // config.curve_points, 1),
                             max(config.steps // config.checkpoints, 1))
         return train(trainer, directory, schedule, lambda d: finish(trainer, d),
                      f"{config.method} {config.expert_joints}→{config.agent_joints} s{config.seed}", progress)
 
     final, _ = cached_run(directory, imitation_spec(config, inputs.budget), run, IMITATION_FIELDS,
-                          _demos_match(demos.meta["sha256"]), wait, resume)
+                          _demos_match(shas), wait, resume)
     return final
 
 
@@ -185,12 +199,12 @@ def finished_imitation(config: AILConfig, budget: str | Budget, results: str | P
     Where its demonstrations are missing or damaged the run cannot be checked against them: None,
     and the run folder stays as it is (remaking the demos lets the run verify, or not, next time).
     """
-    demos = expert_dir(expert_config(config.expert_joints, 0, budget), results) / f"demos-{DEMO_EPISODES}"
     try:
-        sha256 = read_json(demos / "demos.json")["sha256"]
+        shas = {key: read_json(expert_dir(expert_config(j, 0, budget), results) / f"demos-{DEMO_EPISODES}"
+                               / "demos.json")["sha256"] for key, j in source_joints(config).items()}
     except (FileNotFoundError, CorruptFileError, KeyError, TypeError):
         return None
-    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(sha256))
+    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(shas))
 
 
 def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | None) -> dict:
