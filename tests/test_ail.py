@@ -413,6 +413,12 @@ def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies
         AILTrainer(AILConfig(method="gail+set-gate"), demos[None], demos[None], demos[None, :, :3], second[None])
     with pytest.raises(ValueError, match="expert of L \\+ 1 joints: expert_joints=6 must be at most 5"):
         AILConfig(method="gail+experts-gate", expert_joints=6).validate()
+    with pytest.raises(ValueError, match="experts-gate shuts the dims its shaping inserts: insert_slot must name"):
+        AILConfig(method="gail+experts-gate", insert_slot="random").validate()
+    assert [n for n, m in zip(ex.input_names(), ex.movable) if not m] == ["cos θ1", "sin θ1", "θ̇1"]
+    with torch.no_grad():
+        ex.gate[:] = 3.0  # every gate open: the inserted joint stays shut
+    torch.testing.assert_close(ex.mask(), ex.movable.float())
 
 
 def test_a_closed_gate_carries_no_information(rng):

@@ -117,3 +117,15 @@ def test_on_manifold_shaping_inserts_a_joint_at_rest():
         np.testing.assert_array_equal(shaped[layout.joint(1)], obs[StateLayout(2).joint(1)])
         np.testing.assert_array_equal(shaped[layout.joint(3)], obs[StateLayout(2).joint(2)])
         np.testing.assert_array_equal(shaped[layout.common], obs[StateLayout(2).common])
+
+
+def test_a_shaper_names_the_dims_it_fills(rng):
+    """``inserted`` is where the shaped state holds the inserted value (every group of each inserted joint)."""
+    shaper = StateShaper(4, 2, (1, 3), "on-manifold")
+    shaped = shaper(rng.normal(size=(5, StateLayout(2).dim)).astype(np.float32))
+    L = StateLayout(4)
+    np.testing.assert_array_equal(shaper.inserted(), np.sort(np.concatenate([L.joint(1), L.joint(3)])))
+    np.testing.assert_array_equal(shaped[:, shaper.inserted()], np.tile([1.0, 1.0, 0.0, 0.0, 0.0, 0.0], (5, 1)))
+    assert StateShaper(3, 3).inserted().size == 0
+    with pytest.raises(ValueError, match="insert_slot='random' inserts into other dims in every episode"):
+        StateShaper(3, 2, "random").inserted()

@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from . import options
-from .envs import EPISODE_STEPS, MAX_JOINTS, BatchedReacherEnv, StateLayout, check_num_joints
+from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
 from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, Rollout, policy_fn
@@ -111,10 +111,8 @@ class AILConfig:
         M = check_num_joints(self.agent_joints, "agent_joints")
         if M > L:
             raise ValueError(f"agent_joints={M} must not exceed expert_joints={L}")
-        if method.extractor.second_expert and L + 1 > MAX_JOINTS:
-            raise ValueError(f"{method.extractor.name} reads the demonstrations of an expert of L + 1 joints: "
-                             f"expert_joints={L} must be at most {MAX_JOINTS - 1}")
         resolve_slots(self.insert_slot, L, M)
+        method.extractor.check(self)
         check_value(self.insert_value)
         if self.negatives not in NEGATIVES:
             raise ValueError(f"negatives must be one of {', '.join(NEGATIVES)}, got {self.negatives!r}")

@@ -71,15 +71,18 @@ told the common dims, and the two gates."""
 TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 TABLE6_ROWS = (
     ("gail+set-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gail+experts-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+match-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, False),
     ("gail+first-joints", {"negatives": "ta"}, False),
 )
 """Table VI (beyond the paper, not told the layout), as Table V's rows: the set gate, the lean gate whose SA-vs-TA
 test reads the gated dims together, on the gates' settings and constants (chosen for Table V, before it existed),
-on every pair; on 3 → 2 the match gate (the set gate testing TA against SE, on the same settings), and the
-diagnostic told the other description of the expert's reach that an M-joint arm can copy (its first M joints and
-the target), with TA as the negatives as ``common``'s best row."""
-TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+match-gate", "sa+ta"), ("gail+first-joints", "ta"))
+and the two-expert gate, the set gate testing SE against an (L + 1)-joint expert, on the same settings (its
+negatives chosen on selection targets), on every pair; on 3 → 2 the match gate (the set gate testing TA against
+SE), and the diagnostic told the other description of the expert's reach that an M-joint arm can copy (its first
+M joints and the target), with TA as the negatives as ``common``'s best row."""
+TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+experts-gate", "sa+ta"), ("gail+match-gate", "sa+ta"),
+                   ("gail+first-joints", "ta"))
 """The (method, negatives) of Table VI whose 3 → 2 runs its table of what TA imitates reads: all of them."""
 
 

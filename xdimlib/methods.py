@@ -33,7 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .envs import StateLayout
+from .envs import MAX_JOINTS, StateLayout
 from .gwil import gw_rewards
 from .ppo import Rollout
 from .seeds import IMITATION_STREAMS, streams
@@ -179,6 +179,10 @@ class FeatureExtractor(nn.Module):
         self.config = config
         self.expert_layout, self.agent_layout = StateLayout(config.expert_joints), StateLayout(config.agent_joints)
         self.out_dim = 0
+
+    @classmethod
+    def check(cls, config: AILConfig) -> None:
+        """Fail before any training where a setting of ``config`` means nothing to this extractor, naming it."""
 
     def layout(self, agent: AgentName) -> StateLayout:
         """The state layout of an agent's body: L joints for SE and SA, M for TA."""
@@ -490,8 +494,9 @@ class ExpertsGate(SetGate):
     (L + 1)-joint arm that both reach put their fingertips alike and their joints differently. So the adversary,
     reversed, reads SE's demonstrations against those of an (L + 1)-joint expert, seen as an L-joint arm at the
     same base would read them (:meth:`StateLayout.base_joints`: its last joint dropped), and shuts what tells the two
-    experts apart; the probe and the open price keep, of the rest, what tells SE from SA. It needs a second
-    expert's demonstrations, and is not told which dims are common; SA and TA are not compared."""
+    experts apart; the probe and the open price keep, of the rest, what tells SE from SA. The dims its shaping
+    fills in TA's states are shut (it put them there: TA cannot move them). It needs a second expert's
+    demonstrations, and is not told which dims are common; SA and TA are not compared."""
 
     name, label, second_expert = "experts-gate", "{head}+StateShaping+two-expert gate", True
 
@@ -500,6 +505,21 @@ class ExpertsGate(SetGate):
         base = StateLayout(config.expert_joints + 1).base_joints(config.expert_joints)
         self.second_states = (None if second_obs is None  # a finished run's D, loaded without fitting again
                               else self.norm(torch.as_tensor(flat_states(second_obs)[:, base]).float()))
+        self.movable = torch.ones(len(self.input_names()), dtype=torch.bool)
+        self.movable[self.shaper.inserted()] = False
+
+    @classmethod
+    def check(cls, config: AILConfig) -> None:
+        if config.expert_joints + 1 > MAX_JOINTS:
+            raise ValueError(f"{cls.name} reads the demonstrations of an expert of L + 1 joints: "
+                             f"expert_joints={config.expert_joints} must be at most {MAX_JOINTS - 1}")
+        if config.insert_slot == "random":
+            raise ValueError(f"{cls.name} shuts the dims its shaping inserts: insert_slot must name fixed slots, "
+                             f"not 'random'")
+
+    def mask(self) -> torch.Tensor:
+        """The gate's, with the inserted dims shut."""
+        return super().mask() * self.movable
 
     def compared(self, x_sa: torch.Tensor, x_ta: torch.Tensor,
                  generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:

@@ -165,6 +165,14 @@ class StateShaper:
     def identity(self) -> bool:
         return self.expert_joints == self.agent_joints
 
+    def inserted(self) -> np.ndarray:
+        """The L-joint layout's dims this shaper fills with its value (every joint group of each inserted slot);
+        only for fixed slots."""
+        if self._slots == "random":
+            raise ValueError("insert_slot='random' inserts into other dims in every episode")
+        L = StateLayout(self.expert_joints)
+        return np.sort(np.concatenate([L.joint(k) for k in self._slots] or [np.zeros(0, np.int64)]))
+
     def __call__(self, obs: Array, episode: np.ndarray | None = None) -> Array:
         """Shape ``obs`` (..., 3M + 6); ``episode`` (...) ids pick each row's slot when 'random'."""
         if self.identity:
