@@ -10,9 +10,10 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
   ``gate``, ``lean-gate``, ``set-gate``, ``match-gate`` and ``experts-gate`` (beyond the paper: shaping with a
-  learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert of another body), ``cca`` and ``ae`` (separate extractors for the L- and
-  M-joint bodies, fitted on time-aligned SA/TA pairs), ``cca-aligned`` and ``cca-once`` (beyond
-  the paper: CCA with a basis kept between refits), ``raw`` (each body's standardised states);
+  learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert of another body),
+  ``cca`` and ``ae`` (separate extractors for the L- and M-joint bodies, fitted on time-aligned SA/TA pairs),
+  ``cca-aligned`` and ``cca-once`` (beyond the paper: CCA with a basis kept between refits), ``raw`` (each body's
+  standardised states);
 * aligners pull SA's and TA's features together: ``dann`` (eq. (9)–(11)) and ``mmd``.
 
 The agents are named ``"se"`` (the source expert's demonstrations), ``"sa"`` (the source agent,

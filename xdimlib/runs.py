@@ -168,7 +168,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     config.validate()
     directory = imitation_dir(config, inputs.budget, results)
     refs, demos = inputs.refs, inputs.demos
-    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), (demos, inputs.second))}
+    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), (demos, inputs.second)) if d is not None}
 
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
         scores, artefacts = trainer.finish(directory)
