@@ -121,15 +121,18 @@ def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Pat
                                                                           progress), *demos[1:])
 
 
+def _demos_spec(joints: int, budget: str | Budget) -> dict:
+    """The identity of a body's demonstrations: its expert's, how many episodes, on which seed."""
+    return {"expert": expert_spec(expert_config(joints, 0, budget)), "episodes": DEMO_EPISODES, "seed": DEMO_SEED}
+
+
 def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     """The full identity of an imitation run: its config, its method's constants (where it has any), the experts
     its inputs come from, the evaluation."""
     settings = config.components.settings()
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
-            "demos": {"expert": expert_spec(expert_config(config.expert_joints, 0, budget)),
-                      "episodes": DEMO_EPISODES, "seed": DEMO_SEED},
-            **({"second_demos": {"expert": expert_spec(expert_config(config.second_expert_joints, 0, budget)),
-                                 "episodes": DEMO_EPISODES, "seed": DEMO_SEED}} if config.second_expert_joints else {}),
+            "demos": _demos_spec(config.expert_joints, budget),
+            **({"second_demos": _demos_spec(config.second_expert_joints, budget)} if config.second_expert_joints else {}),
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
 
 
