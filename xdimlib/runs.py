@@ -115,10 +115,10 @@ def source_joints(config: AILConfig) -> dict[str, int]:
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
-    demos = [load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
-             for j in source_joints(config).values()]
-    return ImitationInputs(get_budget(budget), demos[0], reference_scores(config.agent_joints, budget, results, wait,
-                                                                          progress), *demos[1:])
+    demos, *second = [load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
+                      for j in source_joints(config).values()]
+    refs = reference_scores(config.agent_joints, budget, results, wait, progress)
+    return ImitationInputs(get_budget(budget), demos, refs, second[0] if second else None)
 
 
 def _demos_spec(joints: int, budget: str | Budget) -> dict:
