@@ -386,6 +386,28 @@ def test_match_gate_keeps_what_ta_matches_of_the_expert_and_set_gate_what_ta_sha
     assert row[f"gate[{shut}]"] < 0.5 < row[f"gate[{kept}]"]
 
 
+
+@pytest.mark.parametrize("method, kept", [("gail+experts-gate", 1), ("gail+experts-lean-gate", 2)])
+def test_two_expert_lean_gate_keeps_dims_each_expert_shares_alone_the_set_test_one_of_them(rng, monkeypatch,
+                                                                                          method, kept):
+    """SE apart from SA on x_f, x_t and cos θ2; a second expert, of 4 joints, is SE's on x_f and x_t one at a time
+    (x_t is its x_f, in SE's states they are independent) and not on cos θ2. The two-expert gate, testing the
+    experts on the gated dims together, keeps one of x_f and x_t; the lean one, testing each dim alone, keeps
+    both. Both shut cos θ2, on which the experts differ alone."""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    L, N = StateLayout(3), StateLayout(4)
+    demos = rng.normal(size=(400, 15)).astype(np.float32)
+    demos[:, [L.names.index(n) for n in ("x_f", "x_t", "cos θ2")]] += 3.0
+    second = rng.normal(size=(400, 18)).astype(np.float32)
+    second[:, N.names.index("x_f")] += 3.0
+    second[:, N.names.index("x_t")] = second[:, N.names.index("x_f")]
+    second[:, N.joint(4)] += 50.0
+    config = AILConfig(method=method, negatives="sa+ta", insert_value="on-manifold")
+    ex = Discriminator(config, demos, second).extractor
+    row = _fit(ex, rng.normal(size=(400, 15)).astype(np.float32), rng.normal(size=(400, 12)).astype(np.float32))
+    assert sum(row[f"gate[{n}]"] > 0.5 for n in ("x_f", "x_t")) == kept
+    assert row["gate[cos θ2]"] < 0.5
+
 def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies_differ(rng, monkeypatch):
     """SE apart from SA on x_f and y_f; a second expert, of 4 joints, is SE's on x_f and elsewhere on y_f, and far
     off on its last joint, which an L-joint arm at its base does not read: the two-expert gate keeps x_f and shuts

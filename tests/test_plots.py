@@ -67,3 +67,23 @@ def test_a_notebook_shows_a_small_copy_of_a_figure(tmp_path):
         assert small.width == plots.PREVIEW_WIDTH < full.width
         assert small.height == round(full.height * plots.PREVIEW_WIDTH / full.width)
     assert len(shown.data) < png.stat().st_size / 3
+
+
+def test_gate_figure_draws_a_row_of_pairs_per_method(tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    rows = [{"method": method, "expert_joints": L, "agent_joints": M, "seed": seed, "step": step,
+             "gate[x_f]": 0.9 - open_ * step / 400, "gate[cos θ1]": 0.9 - step / 400}
+            for method, open_ in (("gail+experts-gate", 1), ("gail+experts-lean-gate", 0))
+            for L, M in ((3, 2), (4, 3)) for seed in range(2) for step in (0, 100, 200)]
+    plots.gate_figure(pd.DataFrame(rows), tmp_path, "07_table6_not_told", "quick", "gates")
+    axes = figures[0].axes
+    assert len(axes) == 4  # two methods × two pairs
+    assert [ax.get_title() for ax in axes] == [f"{label}\n{pair} joints, 2 seed(s)"
+                                               for label in ("GAIL+StateShaping+two-expert gate (beyond paper)",
+                                                             "GAIL+StateShaping+two-expert lean gate (beyond paper)")
+                                               for pair in ("3 → 2", "4 → 3")]
+    x_f = [ax.get_lines()[0].get_ydata() for ax in axes]  # each panel: x_f, then cos θ1, then the 0.5 line
+    np.testing.assert_allclose(x_f[0], [0.9, 0.65, 0.4])
+    np.testing.assert_allclose(x_f[3], [0.9, 0.9, 0.9])
+    assert figures[0].get_suptitle() == "The gate per state dim"  # the methods are named per panel

@@ -72,6 +72,7 @@ TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
 TABLE6_ROWS = (
     ("gail+set-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+experts-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gail+experts-lean-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+match-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, False),
     ("gail+first-joints", {"negatives": "ta"}, False),
 )
@@ -81,8 +82,8 @@ and the two-expert gate, the set gate testing SE against an (L + 1)-joint expert
 negatives chosen on selection targets), on every pair; on 3 → 2 the match gate (the set gate testing TA against
 SE), and the diagnostic told the other description of the expert's reach that an M-joint arm can copy (its first
 M joints and the target), with TA as the negatives as ``common``'s best row."""
-TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+experts-gate", "sa+ta"), ("gail+match-gate", "sa+ta"),
-                   ("gail+first-joints", "ta"))
+TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+experts-gate", "sa+ta"), ("gail+experts-lean-gate", "sa+ta"),
+                   ("gail+match-gate", "sa+ta"), ("gail+first-joints", "ta"))
 """The (method, negatives) of Table VI whose 3 → 2 runs its table of what TA imitates reads: all of them."""
 
 

@@ -9,8 +9,9 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
-  ``gate``, ``lean-gate``, ``set-gate``, ``match-gate`` and ``experts-gate`` (beyond the paper: shaping with a
-  learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert of another body),
+  ``gate``, ``lean-gate``, ``set-gate``, ``match-gate``, ``experts-gate`` and ``experts-lean-gate`` (beyond the
+  paper: shaping with a learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert
+  of another body),
   ``cca`` and ``ae`` (separate extractors for the L- and M-joint bodies, fitted on time-aligned SA/TA pairs),
   ``cca-aligned`` and ``cca-once`` (beyond the paper: CCA with a basis kept between refits), ``raw`` (each body's
   standardised states);
@@ -531,6 +532,20 @@ class ExpertsGate(SetGate):
                      for x in (self.demo_states, self.second_states))
 
 
+
+class ExpertsLeanGate(ExpertsGate):
+    """Beyond the paper: the two-expert gate whose test of the two experts reads each dim alone, as the lean gate's.
+
+    Two experts of different bodies put their fingertips at the same targets by different paths, so side by side
+    the fingertip and the target tell them apart (their joint distribution differs) while each alone barely does
+    (the targets are the same, the fingertip ends on them). Testing them together, the two-expert gate shuts one of
+    them (against the 6-joint expert the y of both); testing each dim alone keeps them and still shuts the joints,
+    whose marginals two bodies' experts do not share. Probe, prices and the shut inserted dims are the two-expert
+    gate's."""
+
+    name, label = "experts-lean-gate", "{head}+StateShaping+two-expert lean gate"
+    body_test = Gate.body_test
+
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
     time-aligned next states (ridge ``disc.cca_reg``), refitted every iteration as the paper's
@@ -790,7 +805,7 @@ HEADS: dict[str, type[Head]] = {"gail": Gail, "airl": Airl, "gwil": Gwil}
 EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA, "ae": Autoencoders,
                                                   "common": Common, "gate": Gate, "lean-gate": LeanGate,
                                                   "set-gate": SetGate, "match-gate": MatchGate,
-                                                  "experts-gate": ExpertsGate,
+                                                  "experts-gate": ExpertsGate, "experts-lean-gate": ExpertsLeanGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
