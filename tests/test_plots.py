@@ -79,11 +79,10 @@ def test_gate_figure_draws_a_row_of_pairs_per_method(tmp_path, monkeypatch):
     plots.gate_figure(pd.DataFrame(rows), tmp_path, "07_table6_not_told", "quick", "gates")
     axes = figures[0].axes
     assert len(axes) == 4  # two methods × two pairs
-    assert [ax.get_title() for ax in axes] == [f"{label}\n{pair} joints, 2 seed(s)"
-                                               for label in ("GAIL+StateShaping+two-expert gate (beyond paper)",
-                                                             "GAIL+StateShaping+two-expert lean gate (beyond paper)")
-                                               for pair in ("3 → 2", "4 → 3")]
+    assert [ax.get_title() for ax in axes] == ["3 → 2 joints, 2 seed(s)", "4 → 3 joints, 2 seed(s)"] * 2
+    assert [sub.get_suptitle() for sub in figures[0].subfigs] == [
+        f"The gate per state dim: GAIL+StateShaping+{gate} (beyond paper)" for gate in ("two-expert gate",
+                                                                                  "two-expert lean gate")]
     x_f = [ax.get_lines()[0].get_ydata() for ax in axes]  # each panel: x_f, then cos θ1, then the 0.5 line
     np.testing.assert_allclose(x_f[0], [0.9, 0.65, 0.4])
     np.testing.assert_allclose(x_f[3], [0.9, 0.9, 0.9])
-    assert figures[0].get_suptitle() == "The gate per state dim"  # the methods are named per panel
