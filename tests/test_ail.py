@@ -386,7 +386,6 @@ def test_match_gate_keeps_what_ta_matches_of_the_expert_and_set_gate_what_ta_sha
     assert row[f"gate[{shut}]"] < 0.5 < row[f"gate[{kept}]"]
 
 
-
 @pytest.mark.parametrize("method, kept", [("gail+experts-gate", 1), ("gail+experts-lean-gate", 2)])
 def test_two_expert_lean_gate_keeps_dims_each_expert_shares_alone_the_set_test_one_of_them(rng, monkeypatch,
                                                                                           method, kept):
@@ -407,6 +406,7 @@ def test_two_expert_lean_gate_keeps_dims_each_expert_shares_alone_the_set_test_o
     row = _fit(ex, rng.normal(size=(400, 15)).astype(np.float32), rng.normal(size=(400, 12)).astype(np.float32))
     assert sum(row[f"gate[{n}]"] > 0.5 for n in ("x_f", "x_t")) == kept
     assert row["gate[cos θ2]"] < 0.5
+
 
 def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies_differ(rng, monkeypatch):
     """SE apart from SA on x_f and y_f; a second expert, of 4 joints, is SE's on x_f and elsewhere on y_f, and far

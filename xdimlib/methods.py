@@ -532,7 +532,6 @@ class ExpertsGate(SetGate):
                      for x in (self.demo_states, self.second_states))
 
 
-
 class ExpertsLeanGate(ExpertsGate):
     """Beyond the paper: the two-expert gate whose test of the two experts reads each dim alone, as the lean gate's.
 
@@ -545,6 +544,7 @@ class ExpertsLeanGate(ExpertsGate):
 
     name, label = "experts-lean-gate", "{head}+StateShaping+two-expert lean gate"
     body_test = Gate.body_test
+
 
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
