@@ -5,10 +5,11 @@ import pytest
 import torch
 from conftest import TINY_BUDGET
 
-from xdimlib import runs, separability
+from xdimlib import runs, separability, tables
 from xdimlib.ail import AILConfig, Discriminator
 from xdimlib.envs import StateLayout
 from xdimlib.evaluate import evaluate, rollout, zero_policy
+from xdimlib.methods import PerDimClassifier
 from xdimlib.ppo import PPOConfig, policy_fn
 from xdimlib.shaping import StateShaper
 
@@ -103,3 +104,43 @@ def test_a_runs_views_are_kept_reused_and_measured_again_when_damaged_or_stale(t
     monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # measured with other settings: again
     again = separability.imitated_views([folder], episodes=8)
     assert len(calls) == 4 and set(again[0]) == set(first[0])
+
+
+def test_the_per_dim_test_finds_the_one_dim_moved_and_no_other(rng):
+    a, b = rng.normal(size=(10, 40, 4)), rng.normal(size=(10, 40, 4)) + [0, 0, 3, 0]  # dim 2 moved by 3 sd
+    alone = separability.held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
+    assert alone.shape == (4,)
+    assert alone[2] == pytest.approx(0.933, abs=0.04)  # Φ(1.5), as a classifier on every dim finds
+    assert max(np.delete(alone, 2)) < 0.6
+
+
+def test_what_two_experts_share_is_measured_per_dim_kept_and_measured_again_when_damaged(tiny_copy, monkeypatch,
+                                                                                           capsys):
+    rows = separability.experts_share(2, TINY_BUDGET, tiny_copy)
+    assert [r["dim"] for r in rows] == StateLayout(2).names
+    by = {r["dim"]: r for r in rows}
+    assert by["x_t"]["correlation"] == pytest.approx(1.0) and by["y_t"]["correlation"] == pytest.approx(1.0)
+    assert by["z_t"]["correlation"] is None and by["z_t"]["separability"] == 0.5  # the same targets, a constant z
+    assert all(0.0 <= r["separability"] <= 1.0 for r in rows)
+    kept = runs.expert_dir(runs.expert_config(2, 0, TINY_BUDGET), tiny_copy) / "experts-share.json"
+    measure, calls = separability.held_out_accuracy, []
+    monkeypatch.setattr(separability, "held_out_accuracy", lambda *a, **k: calls.append(a) or measure(*a, **k))
+    assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and calls == []  # reused
+    kept.write_text('{"rows": ')  # damaged: named, moved aside, measured again
+    assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and len(calls) == 1
+    assert f"{kept}" in capsys.readouterr().err and kept.with_name("experts-share.json.corrupt-1").exists()
+    monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # other settings: measured again
+    separability.experts_share(2, TINY_BUDGET, tiny_copy)
+    assert len(calls) == 2
+
+
+def test_the_experts_share_table_has_a_row_per_dim_and_a_dash_where_a_body_has_none():
+    def rows(L):
+        return [{"dim": n, "separability": 0.5, "correlation": None if n.startswith("z") else 0.9}
+                for n in StateLayout(L).names]
+    table = tables.experts_share({2: rows(2), 3: rows(3)})
+    assert list(table["dim"]) == StateLayout(3).names
+    assert list(table.columns) == ["dim", "2 vs 3: alone", "2 vs 3: r", "3 vs 4: alone", "3 vs 4: r"]
+    line = table.set_index("dim")
+    assert line.loc["cos θ3", "2 vs 3: alone"] == "—" and line.loc["cos θ3", "3 vs 4: alone"] == 0.5
+    assert line.loc["z_f", "3 vs 4: r"] == "—" and line.loc["x_f", "2 vs 3: r"] == 0.9

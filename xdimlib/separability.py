@@ -21,10 +21,10 @@ from .ail import Discriminator
 from .cache import move_aside, run_lock
 from .envs import StateLayout
 from .evaluate import Policy, rollout
-from .experts import load_expert
-from .methods import Normalizer, mlp
+from .experts import load_demos, load_expert
+from .methods import Normalizer, PerDimClassifier, mlp
 from .ppo import policy_fn
-from .runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from .runs import expert_config, get_demos, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
 from .storage import CorruptFileError, read_json, write_json
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
@@ -40,9 +40,11 @@ EVERY = 5
 """Every how many steps of an episode a state is kept (consecutive states say much the same)."""
 
 
-def separability(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
-    """Held-out accuracy of a classifier (two FC layers of 64) telling states ``a`` from ``b``, each (T, K, D)
-    over K episodes: fitted on the first half of the episodes of each, tested on the second half."""
+def held_out_accuracy(a: np.ndarray, b: np.ndarray, classifier: Callable[[int], torch.nn.Module],
+                      seed: int = 0) -> np.ndarray:
+    """Held-out accuracy of a classifier telling states ``a`` from ``b``, each (T, K, D) over K episodes: fitted on
+    the first half of the episodes of each, tested on the second half. ``classifier(D)`` maps (B, D) standardised
+    states to (B, C) logits; one accuracy per logit."""
     half = min(a.shape[1], b.shape[1]) // 2
     if half < 1:
         raise ValueError(f"separability needs at least 2 episodes of each, got {a.shape[1]} and {b.shape[1]}")
@@ -53,19 +55,25 @@ def separability(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
 
     (fit_a, test_a), (fit_b, test_b) = split(a), split(b)
     x_fit = torch.cat([fit_a, fit_b])
-    y_fit = torch.cat([torch.zeros(len(fit_a)), torch.ones(len(fit_b))])
+    y_fit = torch.cat([torch.zeros(len(fit_a)), torch.ones(len(fit_b))])[:, None]
     with torch.random.fork_rng():
         torch.manual_seed(seed)
-        norm, net = Normalizer(x_fit.shape[1], x_fit.numpy()), mlp(x_fit.shape[1], 64, 1)
+        norm, net = Normalizer(x_fit.shape[1], x_fit.numpy()), classifier(x_fit.shape[1])
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-2)
     for _ in range(STEPS):
-        loss = F.binary_cross_entropy_with_logits(net(norm(x_fit)).squeeze(-1), y_fit)
+        logits = net(norm(x_fit))
+        loss = F.binary_cross_entropy_with_logits(logits, y_fit.expand_as(logits))
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
     with torch.no_grad():
-        right = (net(norm(test_a)).squeeze(-1) < 0).sum() + (net(norm(test_b)).squeeze(-1) > 0).sum()
-    return float(right) / (len(test_a) + len(test_b))
+        right = (net(norm(test_a)) < 0).sum(0) + (net(norm(test_b)) > 0).sum(0)
+    return right.numpy() / (len(test_a) + len(test_b))
+
+
+def separability(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
+    """Held-out accuracy (:func:`held_out_accuracy`) of a classifier of two FC layers of 64 on every dim at once."""
+    return float(held_out_accuracy(a, b, lambda dim: mlp(dim, 64, 1), seed)[0])
 
 
 def held_out_states(policy: Policy, joints: int, episodes: int = EPISODES) -> np.ndarray:
@@ -146,3 +154,40 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
     L, M = (held_out_states(policy_fn(load_expert(get_expert(expert_config(j, 0, budget), results)[0])), j, episodes)
             for j in (expert_joints, agent_joints))
     return views(L, expert_joints, M, agent_joints)
+
+
+def experts_share(expert_joints: int, budget: str, results: str | Path | None = None) -> list[dict[str, float | str]]:
+    """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
+    the (L + 1)-joint expert's, seen as an L-joint arm at its base (``StateLayout.base_joints``, as the gates read
+    them), every ``EVERY``-th step. Per dim of the L-joint layout: the held-out accuracy of a classifier reading
+    that dim alone (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the
+    correlation of the two experts' values at the same step of the same episode (their demonstrations share the
+    targets; NaN for a constant dim). Kept in the L-joint expert's folder (``experts-share.json``, with the
+    settings and both demonstrations' sha256) and reused while those hold; a damaged file is moved aside."""
+    folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, expert_joints + 1)]
+    demos = [load_demos(f) for f in folders]
+    settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos]}
+    path = folders[0].parent / "experts-share.json"
+    with run_lock(folders[0].parent):
+        try:
+            stored = read_json(path) if path.exists() else None
+            if stored is not None and not (isinstance(stored, dict) and isinstance(stored.get("rows"), list)):
+                raise CorruptFileError(f"{path} does not hold what two experts share")
+        except CorruptFileError as err:
+            move_aside(path, str(err), then="measuring again")
+            stored = None
+        if stored is not None and stored.get("settings") == settings:
+            return stored["rows"]
+        L = StateLayout(expert_joints)
+        base = StateLayout(expert_joints + 1).base_joints(expert_joints)
+        a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
+        b = b[..., base]
+        alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
+        rows: list[dict[str, float | str]] = []
+        for d, name in enumerate(L.names):
+            x, y = a[..., d].ravel(), b[..., d].ravel()
+            constant = min(x.std(), y.std()) < 1e-6
+            rows.append({"dim": name, "separability": float(alone[d]),
+                         "correlation": None if constant else float(np.corrcoef(x, y)[0, 1])})
+        write_json(path, {"settings": settings, "rows": rows})
+    return rows
