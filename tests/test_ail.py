@@ -443,6 +443,28 @@ def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies
     torch.testing.assert_close(ex.mask(), ex.movable.float())
 
 
+def test_two_expert_union_gate_takes_both_experts_states_as_positives(rng):
+    """SE's transitions and then the 4-joint expert's, seen as a 3-joint arm at its base, are D's positives; the
+    second expert's next states must come with its states, and AIRL with SA's log π on the positives is refused."""
+    config = AILConfig(method="gail+experts-union-gate", negatives="sa+ta", insert_value="on-manifold", steps=800,
+                       ppo=SMALL_PPO)
+    obs, nxt, actions = _demos(rng)
+    second, second_next = (rng.normal(size=(4, 50, StateLayout(4).dim)).astype(np.float32) for _ in range(2))
+    trainer = AILTrainer(config, obs, nxt, actions, second, second_next)
+    base = StateLayout(4).base_joints(3)
+    torch.testing.assert_close(trainer.se_obs, torch.as_tensor(np.concatenate([obs, second[..., base]]).reshape(-1, 15)))
+    torch.testing.assert_close(trainer.se_next[200:], torch.as_tensor(second_next[..., base].reshape(-1, 15)))
+    plain = AILTrainer(AILConfig(method="gail+experts-lean-gate", negatives="sa+ta", insert_value="on-manifold",
+                                 steps=800, ppo=SMALL_PPO), obs, nxt, actions, second, second_next)
+    assert plain.se_obs.shape == (200, 15)  # the lean gate reads the second expert in its gate only
+    with pytest.raises(ValueError, match="give its next states as second_next"):
+        AILTrainer(config, obs, nxt, actions, second)
+    with pytest.raises(ValueError, match="with airl the negatives must include 'ta'"):
+        AILConfig(method="airl+experts-union-gate", negatives="sa", insert_value="on-manifold").validate()
+    AILConfig(method="airl+experts-union-gate", negatives="ta", insert_value="on-manifold").validate()
+    trainer.iterate()  # one round runs on both experts' positives
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

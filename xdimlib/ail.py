@@ -223,7 +223,7 @@ class AILTrainer:
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray,
-                 second_obs: np.ndarray | None = None):
+                 second_obs: np.ndarray | None = None, second_next: np.ndarray | None = None):
         config.validate()
         self.config = config
         method = config.components
@@ -251,6 +251,13 @@ class AILTrainer:
         self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
         self.se_actions = _flat(demos_actions).float()
         self.se_shape = demos_obs.shape[:2]  # (episodes, steps)
+        if method.extractor.second_positive:  # the second expert's states, as an L-joint arm at its base, join SE's
+            if second_next is None or second_next.shape != second_obs.shape:
+                raise ValueError(f"{config.method} takes the second expert's transitions as positives: give its "
+                                 f"next states as second_next, shaped as its states {second_obs.shape}")
+            base = StateLayout(L + 1).base_joints(L)
+            self.se_obs = torch.cat([self.se_obs, _flat(second_obs[..., base]).float()])
+            self.se_next = torch.cat([self.se_next, _flat(second_next[..., base]).float()])
         with torch_seeded(seeds["discriminator"]):
             self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])

@@ -30,7 +30,8 @@ IMITATED = {"table5_imitated": grids.TABLE5_IMITATED, "table6_imitated": grids.T
 """The tables of what TA imitates: their rows' (method, negatives)."""
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
            "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png",
-           "ta_3to2.mp4", "learning_curves_table6.png", "gate_table6.png", "gate_table6_experts.png")
+           "ta_3to2.mp4", "learning_curves_table6.png", "gate_table6.png", "gate_table6_experts.png",
+           "table6_experts_share.csv")
 
 
 def check_figures(directory: str | Path) -> list[str]:

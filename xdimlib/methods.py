@@ -171,6 +171,9 @@ class FeatureExtractor(nn.Module):
     second_expert: ClassVar[bool] = False
     """It reads the demonstrations of a second source expert, of L + 1 joints (``AILConfig.second_expert_joints``),
     given to its constructor as ``second_obs``."""
+    second_positive: ClassVar[bool] = False
+    """The second source expert's states, seen as an L-joint arm at its base (``StateLayout.base_joints``), are the
+    discriminator's positives beside SE's (with ``second_expert``)."""
     heads: ClassVar[tuple[str, ...] | None] = None
     """The heads it serves (None: every head)."""
     SETTINGS: ClassVar[tuple[str, ...]] = ()
@@ -546,6 +549,26 @@ class ExpertsLeanGate(ExpertsGate):
     body_test = Gate.body_test
 
 
+class ExpertsUnionGate(ExpertsLeanGate):
+    """Beyond the paper: the two-expert lean gate whose discriminator takes both experts' states as its positives.
+
+    The gate keeps what the two experts share dim by dim, and some of it is still how SE's body moves: two experts of
+    neighbouring bodies swing their base joint alike and move their other joints at much the same speeds
+    (``separability.experts_share``), so those dims stay open while TA's body reaches with other joint speeds. With
+    the (L + 1)-joint expert's states (seen as an L-joint arm at its base) among the positives, the discriminator
+    learns an expert of either body from the learners, and what only SE's body does there no longer marks an expert.
+    The gate is the two-expert lean gate's."""
+
+    name, label, second_positive = "experts-union-gate", "{head}+StateShaping+two-expert union gate", True
+
+    @classmethod
+    def check(cls, config: AILConfig) -> None:
+        super().check(config)
+        if config.components.head.uses_log_pi and config.negatives == "sa":
+            raise ValueError(f"{cls.name} takes the (L + 1)-joint expert's states as positives, whose actions π_SA "
+                             f"cannot score: with {config.components.head.name} the negatives must include 'ta'")
+
+
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
     time-aligned next states (ridge ``disc.cca_reg``), refitted every iteration as the paper's
@@ -806,6 +829,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "common": Common, "gate": Gate, "lean-gate": LeanGate,
                                                   "set-gate": SetGate, "match-gate": MatchGate,
                                                   "experts-gate": ExpertsGate, "experts-lean-gate": ExpertsLeanGate,
+                                                  "experts-union-gate": ExpertsUnionGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
