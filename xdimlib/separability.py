@@ -156,13 +156,14 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
     return views(L, expert_joints, M, agent_joints)
 
 
-def experts_share(expert_joints: int, budget: str, results: str | Path | None = None) -> list[dict[str, float | str]]:
+def experts_share(expert_joints: int, budget: str,
+                  results: str | Path | None = None) -> list[dict[str, float | str | None]]:
     """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
     the (L + 1)-joint expert's, seen as an L-joint arm at its base (``StateLayout.base_joints``, as the gates read
     them), every ``EVERY``-th step. Per dim of the L-joint layout: the held-out accuracy of a classifier reading
     that dim alone (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the
     correlation of the two experts' values at the same step of the same episode (their demonstrations share the
-    targets; NaN for a constant dim). Kept in the L-joint expert's folder (``experts-share.json``, with the
+    targets; None for a constant dim). Kept in the L-joint expert's folder (``experts-share.json``, with the
     settings and both demonstrations' sha256) and reused while those hold; a damaged file is moved aside."""
     folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, expert_joints + 1)]
     demos = [load_demos(f) for f in folders]
@@ -183,7 +184,7 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
         a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
         b = b[..., base]
         alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
-        rows: list[dict[str, float | str]] = []
+        rows: list[dict[str, float | str | None]] = []
         for d, name in enumerate(L.names):
             x, y = a[..., d].ravel(), b[..., d].ravel()
             constant = min(x.std(), y.std()) < 1e-6
