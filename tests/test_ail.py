@@ -465,6 +465,35 @@ def test_two_expert_union_gate_takes_both_experts_states_as_positives(rng):
     trainer.iterate()  # one round runs on both experts' positives
 
 
+def test_the_settled_gate_stops_sa_and_its_gates_half_way_and_learns_ta_alone_as_negatives(rng):
+    """Before half the run D's negatives are SA's and TA's and the gates train; after it SA takes no env steps, the
+    gates stay as they are (their losses NaN, their values still logged) and D's negatives are TA's alone. Other
+    negatives, and an aligner, are refused."""
+    config = AILConfig(method="gail+experts-settled-gate", negatives="sa+ta", insert_value="on-manifold", steps=1600,
+                       ppo=SMALL_PPO)
+    obs, nxt, actions = _demos(rng)
+    second, second_next = (rng.normal(size=(4, 50, StateLayout(4).dim)).astype(np.float32) for _ in range(2))
+    trainer = AILTrainer(config, obs, nxt, actions, second, second_next)
+    logits, read = trainer.disc.logits, []
+    trainer.disc.logits = lambda *args: read.append(args[-1]) or logits(*args)
+    rounds = []
+    for _ in range(4):
+        gate, read[:] = trainer.disc.extractor.gate.detach().clone(), []
+        row = trainer.iterate()
+        rounds.append((trainer.sa.steps, set(read), bool((trainer.disc.extractor.gate != gate).any()),
+                       np.isnan(row["gate_probe_loss"]), row["gate[x_f]"]))
+    sa_steps, agents, moved, nan_loss, _ = zip(*rounds)
+    assert sa_steps == (400, 800, 800, 800)  # 1600 steps, settled at 800
+    assert agents == ({"se", "sa", "ta"},) * 2 + ({"se", "ta"},) * 2
+    assert moved == (True, True, False, False) and nan_loss == (False, False, True, True)
+    assert rounds[2][4] == rounds[3][4] == float(torch.sigmoid(trainer.disc.extractor.gate.detach()[
+        trainer.disc.extractor.input_names().index("x_f")]))
+    with pytest.raises(ValueError, match="negatives must be 'sa\\+ta', got 'ta'"):
+        AILConfig(method="gail+experts-settled-gate", negatives="ta", insert_value="on-manifold").validate()
+    with pytest.raises(ValueError, match="stops SA half-way, and dann reads SA's features"):
+        AILConfig(method="gail+experts-settled-gate+dann", negatives="sa+ta", insert_value="on-manifold").validate()
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

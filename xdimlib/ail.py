@@ -215,7 +215,8 @@ class AILTrainer:
 
     SA is trained only where a term of the method needs it: as the discriminator's negatives, for an
     aligner (SA's features against TA's) or for an extractor fitted on SA/TA pairs; otherwise no SA
-    env steps are taken. A head that is not adversarial (GWIL) has no discriminator update: it rewards
+    env steps are taken. An extractor that settles (``SETTLE_AT``) stops SA there, and TA alone is then the
+    negatives. A head that is not adversarial (GWIL) has no discriminator update: it rewards
     TA's whole episodes (one per env and rollout) against the demonstrations. It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env
     steps (the schedule's clock), ``env_steps`` all agents'.
     """
@@ -271,13 +272,20 @@ class AILTrainer:
     def env_steps(self) -> int:
         return self.ta.steps + (self.sa.steps if self.sa else 0)
 
+    @property
+    def settled(self) -> bool:
+        """Whether the extractor has settled (``FeatureExtractor.SETTLE_AT``): SA then stays still and TA alone is
+        the negatives."""
+        settle_at = self.disc.extractor.SETTLE_AT
+        return settle_at is not None and self.steps >= settle_at * self.config.steps
+
     def _update_discriminator(self, sa: Transitions | None, ta: Transitions) -> dict[str, float]:
         """``disc.steps`` minibatch steps of the logistic loss (SE is one, the negatives zero, the negatives'
-        terms averaged) plus the aligner's term."""
+        terms averaged) plus the aligner's term. Without SA's transitions (settled) the negatives are TA's."""
         c, disc, use_log_pi = self.config.disc, self.disc, self.use_log_pi
         se_logp = (torch.as_tensor(self.sa.log_prob_of(self.se_obs.numpy(), self.se_actions.numpy()))
                    if use_log_pi else None)
-        negatives = [sa if agent == "sa" else ta for agent in self.negatives]
+        negatives = [sa if agent == "sa" else ta for agent in self.negatives if agent == "ta" or sa is not None]
         stats = {k: float("nan") for a in ALIGNERS.values() for k in a.stats}
         n_se, b = self.se_obs.shape[0], min(c.batch_size, ta.s.shape[0])
         zero = torch.zeros(b)
@@ -326,7 +334,7 @@ class AILTrainer:
     def iterate(self) -> dict[str, float]:
         """One round: the agents collect, the extractor fits, the discriminator updates, the agents update."""
         extractor = self.disc.extractor
-        sa = self.sa.collect() if self.sa else None
+        sa = self.sa.collect() if self.sa and not self.settled else None
         ta = self.ta.collect()
         t_sa = Transitions.of(sa, "sa", extractor) if sa else None
         t_ta = Transitions.of(ta, "ta", extractor)

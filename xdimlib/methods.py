@@ -174,6 +174,10 @@ class FeatureExtractor(nn.Module):
     second_positive: ClassVar[bool] = False
     """The second source expert's states, seen as an L-joint arm at its base (``StateLayout.base_joints``), are the
     discriminator's positives beside SE's (with ``second_expert``)."""
+    SETTLE_AT: ClassVar[float | None] = None
+    """The fraction of the run after which the extractor has chosen: :meth:`fit` gets no SA rollouts and the
+    discriminator's negatives are TA's alone, so SA, which only the fit needed by then, takes no more env steps
+    (None: never; with ``needs_sa`` and the negatives 'sa+ta')."""
     heads: ClassVar[tuple[str, ...] | None] = None
     """The heads it serves (None: every head)."""
     SETTINGS: ClassVar[tuple[str, ...]] = ()
@@ -407,9 +411,11 @@ class Gate(Shaping):
             self.gate_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.gate_optimizer.step()
-        g = torch.sigmoid(self.gate.detach())
-        return {"gate_domain_loss": tests.mean().item(), **paid_metrics,
-                **{f"gate[{n}]": float(v) for n, v in zip(self.input_names(), g)}}
+        return {"gate_domain_loss": tests.mean().item(), **paid_metrics, **self.gate_values()}
+
+    def gate_values(self) -> dict[str, float]:
+        """The ``gate[dim]`` columns: σ(w) per dim."""
+        return {f"gate[{n}]": float(v) for n, v in zip(self.input_names(), torch.sigmoid(self.gate.detach()))}
 
     def price(self, g: torch.Tensor, x_sa: torch.Tensor,
               generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
@@ -567,6 +573,36 @@ class ExpertsUnionGate(ExpertsLeanGate):
         if config.components.head.uses_log_pi and config.negatives == "sa":
             raise ValueError(f"{cls.name} takes the (L + 1)-joint expert's states as positives, whose actions π_SA "
                              f"cannot score: with {config.components.head.name} the negatives must include 'ta'")
+
+
+class ExpertsSettledGate(ExpertsUnionGate):
+    """Beyond the paper: the two-expert union gate whose gates settle half-way, after which TA alone is the negatives.
+
+    SA is among the discriminator's negatives because the gates' probe needs a learner of the expert's body, and
+    told the common dims (``common``) that costs TA's reach: with SE against TA alone it reaches further than with SA
+    and TA. So the gates choose over the first ``SETTLE_AT`` of the run, as the union gate's do; then they stay as
+    they chose, SA leaves (no more env steps) and the discriminator learns SE's and the (L + 1)-joint expert's
+    states against TA's alone. Everything else is the union gate's."""
+
+    name, label = "experts-settled-gate", "{head}+StateShaping+two-expert settled gate"
+    SETTINGS = ExpertsUnionGate.SETTINGS + ("SETTLE_AT",)
+    SETTLE_AT = 0.5
+
+    @classmethod
+    def check(cls, config: AILConfig) -> None:
+        super().check(config)
+        if config.negatives != "sa+ta":
+            raise ValueError(f"{cls.name} learns SA and TA as its negatives until it settles, then TA alone: "
+                             f"negatives must be 'sa+ta', got {config.negatives!r}")
+        if config.components.aligner is not None:
+            raise ValueError(f"{cls.name} stops SA half-way, and {config.components.aligner.name} reads SA's "
+                             f"features to the end: leave the aligner out")
+
+    def fit(self, sa: Rollout | None, ta: Rollout, generator: torch.Generator) -> dict[str, float]:
+        """The union gate's, until the run settles (no SA rollouts): then the gates stay as they are."""
+        if sa is not None:
+            return super().fit(sa, ta, generator)
+        return {"gate_domain_loss": float("nan"), "gate_probe_loss": float("nan"), **self.gate_values()}
 
 
 class CCA(FeatureExtractor):
@@ -830,6 +866,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "set-gate": SetGate, "match-gate": MatchGate,
                                                   "experts-gate": ExpertsGate, "experts-lean-gate": ExpertsLeanGate,
                                                   "experts-union-gate": ExpertsUnionGate,
+                                                  "experts-settled-gate": ExpertsSettledGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
