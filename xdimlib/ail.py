@@ -215,10 +215,10 @@ class AILTrainer:
 
     SA is trained only where a term of the method needs it: as the discriminator's negatives, for an
     aligner (SA's features against TA's) or for an extractor fitted on SA/TA pairs; otherwise no SA
-    env steps are taken. An extractor that settles (``SETTLE_AT``) stops SA there, and TA alone is then the
-    negatives. A head that is not adversarial (GWIL) has no discriminator update: it rewards
-    TA's whole episodes (one per env and rollout) against the demonstrations. It is a trainer of the run loop (``runloop.train``): ``steps`` is TA's env
-    steps (the schedule's clock), ``env_steps`` all agents'.
+    env steps are taken; an extractor that settles (``SETTLE_AT``) stops SA there, and TA alone is then the
+    negatives. A head that is not adversarial (GWIL) has no discriminator update: it rewards TA's whole
+    episodes (one per env and rollout) against the demonstrations. It is a trainer of the run loop
+    (``runloop.train``): ``steps`` is TA's env steps (the schedule's clock), ``env_steps`` all agents'.
     """
 
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")

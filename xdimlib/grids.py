@@ -87,8 +87,8 @@ gates have settled half-way, on the same settings (their designs chosen on selec
 expert's reach that an M-joint arm can copy (its first M joints and the target), with TA as the negatives as
 ``common``'s best row."""
 TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+experts-gate", "sa+ta"), ("gail+experts-lean-gate", "sa+ta"),
-                   ("gail+experts-union-gate", "sa+ta"), ("gail+experts-settled-gate", "sa+ta"), ("gail+match-gate", "sa+ta"),
-                   ("gail+first-joints", "ta"))
+                   ("gail+experts-union-gate", "sa+ta"), ("gail+experts-settled-gate", "sa+ta"),
+                   ("gail+match-gate", "sa+ta"), ("gail+first-joints", "ta"))
 """The (method, negatives) of Table VI whose 3 → 2 runs its table of what TA imitates reads: all of them."""
 
 
