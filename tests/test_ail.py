@@ -494,6 +494,41 @@ def test_the_settled_gate_stops_sa_and_its_gates_half_way_and_learns_ta_alone_as
         AILConfig(method="gail+experts-settled-gate+dann", negatives="sa+ta", insert_value="on-manifold").validate()
 
 
+def test_the_agreement_gate_reads_each_dim_as_sharply_as_the_two_experts_agree(rng):
+    """r_d is the two experts' correlation in dim d at the same step (clipped to [0, 1], 1 for a constant dim); D
+    gets a dim the experts agree on whole, one they do not agree on as noise, and one between as r_d·x_d + noise; a
+    finished run's D, loaded without the second expert, reads its r from its state."""
+    config = AILConfig(method="gail+experts-agreement-gate", negatives="sa+ta", insert_value="on-manifold")
+    names, obs = StateLayout(3).names, rng.normal(size=(4, 50, 15)).astype(np.float32)
+    seen = rng.normal(size=(4, 50, 15)).astype(np.float32)  # the second expert as the gates read it
+    x_f, cos_2, vel_2, z_t = (names.index(n) for n in ("x_f", "cos θ2", "θ̇2", "z_t"))
+    seen[..., x_f], seen[..., cos_2] = obs[..., x_f], -obs[..., cos_2]
+    seen[..., vel_2] = 0.6 * obs[..., vel_2] + 0.8 * seen[..., vel_2]
+    obs[..., z_t] = seen[..., z_t] = 0.01
+    second = np.zeros((4, 50, StateLayout(4).dim), np.float32)
+    second[..., StateLayout(4).base_joints(3)] = seen
+    disc = Discriminator(config, obs, second)
+    r = disc.extractor.agreement
+    assert r[x_f] == pytest.approx(1, abs=1e-5) and r[cos_2] == 0 and r[z_t] == 1
+    assert r[vel_2] == pytest.approx(np.corrcoef(obs[..., vel_2].ravel(), seen[..., vel_2].ravel())[0, 1], abs=1e-5)
+
+    ex, x = disc.extractor, torch.as_tensor(rng.normal(size=(20_000, 15)).astype(np.float32))
+    state = ex.noise.get_state()
+
+    def through(x: torch.Tensor) -> torch.Tensor:
+        ex.noise.set_state(state)
+        return ex.seen(x)
+
+    torch.testing.assert_close(through(x)[:, x_f], x[:, x_f])
+    torch.testing.assert_close(through(x)[:, cos_2], through(x + 100 * torch.eye(15)[cos_2])[:, cos_2])
+    assert np.corrcoef(through(x)[:, vel_2], x[:, vel_2])[0, 1] == pytest.approx(float(r[vel_2]), abs=0.02)
+    loaded = Discriminator(config, obs)
+    loaded.load_state_dict(disc.state_dict())
+    torch.testing.assert_close(loaded.extractor.agreement, r)
+    with pytest.raises(ValueError, match="time-aligned demonstrations of the same episodes"):
+        Discriminator(config, obs, second[:2])
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

@@ -383,8 +383,12 @@ class Gate(Shaping):
     def kept(self) -> torch.Tensor:
         return self.mask().bool()
 
+    def seen(self, x: torch.Tensor) -> torch.Tensor:
+        """What f_η gets of a batch of standardised states: each dim through its gate's :meth:`mask`."""
+        return self.gated(x, self.mask())
+
     def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
-        x = self.gated(self.norm(x), self.mask())
+        x = self.seen(self.norm(x))
         if self.attention is not None:
             x = torch.softmax(self.attention, 0) * x
         return self.f_eta(x)
@@ -603,6 +607,46 @@ class ExpertsSettledGate(ExpertsUnionGate):
         if sa is not None:
             return super().fit(sa, ta, generator)
         return {"gate_domain_loss": float("nan"), "gate_probe_loss": float("nan"), **self.gate_values()}
+
+
+class ExpertsAgreementGate(ExpertsSettledGate):
+    """Beyond the paper: the two-expert settled gate whose discriminator reads each dim only as sharply as the two
+    experts agree on it at the same step.
+
+    The gates keep what the two experts share dim by dim, and by that test some joint velocities are nearly as shared
+    as the fingertip; step by step they are not (``separability.experts_share``: at the same step of the same
+    episode the two experts' fingertips and targets correlate at 0.95–1, their joint velocities at 0.64–0.94). So
+    D gets each standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample), r_d the
+    correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned demonstrations
+    (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the second expert's dim does with
+    SE's. The target and the fingertip come through nearly whole, a joint velocity blurred by the bodies'
+    disagreement; nothing is thresholded. Everything else is the settled gate's."""
+
+    name, label = "experts-agreement-gate", "{head}+StateShaping+two-expert agreement gate"
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
+        super().__init__(config, demos_obs, second_obs)
+        self.register_buffer("agreement", torch.ones(len(self.input_names())))
+        if second_obs is not None:  # else a finished run's D, whose agreement its state holds
+            base = StateLayout(config.expert_joints + 1).base_joints(config.expert_joints)
+            self.agreement[:] = self.experts_agreement(flat_states(demos_obs), flat_states(second_obs)[:, base])
+
+    @staticmethod
+    def experts_agreement(a: np.ndarray, b: np.ndarray) -> torch.Tensor:
+        """r_d per dim of two time-aligned (N, D) batches of states: their correlation (in float64) clipped to
+        [0, 1], 1 where either is constant."""
+        if a.shape != b.shape:
+            raise ValueError(f"the agreement of two experts needs time-aligned demonstrations of the same episodes "
+                             f"and lengths: got {a.shape[0]} and {b.shape[0]} states")
+        a, b = (x.astype(np.float64) - x.mean(0, dtype=np.float64) for x in (a, b))
+        constant = np.minimum(a.std(0), b.std(0)) < 1e-6
+        r = (a * b).sum(0) / np.where(constant, 1.0, np.sqrt((a * a).sum(0) * (b * b).sum(0)))
+        return torch.as_tensor(np.where(constant, 1.0, r.clip(0, 1)), dtype=torch.float32)
+
+    def seen(self, x: torch.Tensor) -> torch.Tensor:
+        """The gated dims, each then as r_d·x_d + √(1 − r_d²)·ε."""
+        r = self.agreement
+        return r * super().seen(x) + torch.sqrt(1 - r ** 2) * torch.randn(x.shape, generator=self.noise)
 
 
 class CCA(FeatureExtractor):
@@ -867,6 +911,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-gate": ExpertsGate, "experts-lean-gate": ExpertsLeanGate,
                                                   "experts-union-gate": ExpertsUnionGate,
                                                   "experts-settled-gate": ExpertsSettledGate,
+                                                  "experts-agreement-gate": ExpertsAgreementGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
