@@ -496,8 +496,8 @@ def test_the_settled_gate_stops_sa_and_its_gates_half_way_and_learns_ta_alone_as
 
 def test_the_agreement_gate_reads_each_dim_as_sharply_as_the_two_experts_agree(rng):
     """r_d is the two experts' correlation in dim d at the same step (clipped to [0, 1], 1 for a constant dim); D
-    gets a dim the experts agree on whole, one they do not agree on as noise, and one between as r_d·x_d + noise; a
-    finished run's D, loaded without the second expert, reads its r from its state."""
+    and the gates' probe get a dim the experts agree on whole, one they do not agree on as noise, and one between as
+    r_d·x_d + noise; a finished run's D, loaded without the second expert, reads its r from its state."""
     config = AILConfig(method="gail+experts-agreement-gate", negatives="sa+ta", insert_value="on-manifold")
     names, obs = StateLayout(3).names, rng.normal(size=(4, 50, 15)).astype(np.float32)
     seen = rng.normal(size=(4, 50, 15)).astype(np.float32)  # the second expert as the gates read it
@@ -519,9 +519,14 @@ def test_the_agreement_gate_reads_each_dim_as_sharply_as_the_two_experts_agree(r
         ex.noise.set_state(state)
         return ex.seen(x)
 
-    torch.testing.assert_close(through(x)[:, x_f], x[:, x_f])
-    torch.testing.assert_close(through(x)[:, cos_2], through(x + 100 * torch.eye(15)[cos_2])[:, cos_2])
-    assert np.corrcoef(through(x)[:, vel_2], x[:, vel_2])[0, 1] == pytest.approx(float(r[vel_2]), abs=0.02)
+    def probed(x: torch.Tensor) -> torch.Tensor:  # the gates' probe, every gate open
+        ex.noise.set_state(state)
+        return ex.probed(x, torch.ones(15))
+
+    for read in (through, probed):
+        torch.testing.assert_close(read(x)[:, x_f], x[:, x_f])
+        torch.testing.assert_close(read(x)[:, cos_2], read(x + 100 * torch.eye(15)[cos_2])[:, cos_2])
+        assert np.corrcoef(read(x)[:, vel_2], x[:, vel_2])[0, 1] == pytest.approx(float(r[vel_2]), abs=0.02)
     loaded = Discriminator(config, obs)
     loaded.load_state_dict(disc.state_dict())
     torch.testing.assert_close(loaded.extractor.agreement, r)

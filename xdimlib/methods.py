@@ -462,11 +462,15 @@ class LeanGate(Gate):
               generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
         """The probe's SE-vs-SA loss through the soft gates + ``OPEN_PRICE`` per open dim."""
         i_se = torch.randint(self.demo_states.shape[0], (x_sa.shape[0],), generator=generator)
-        p_se = self.probe(self.gated(self.demo_states[i_se], g)).squeeze(-1)
-        p_sa = self.probe(self.gated(x_sa, g)).squeeze(-1)
+        p_se = self.probe(self.probed(self.demo_states[i_se], g)).squeeze(-1)
+        p_sa = self.probe(self.probed(x_sa, g)).squeeze(-1)
         probe = (F.binary_cross_entropy_with_logits(p_se, torch.ones_like(p_se))
                  + F.binary_cross_entropy_with_logits(p_sa, torch.zeros_like(p_sa)))
         return probe + self.OPEN_PRICE * g.sum(), {"gate_probe_loss": probe.item()}
+
+    def probed(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """What the probe reads of a batch of standardised states: each dim through its soft gate g."""
+        return self.gated(x, g)
 
 
 class SetGate(LeanGate):
@@ -610,17 +614,18 @@ class ExpertsSettledGate(ExpertsUnionGate):
 
 
 class ExpertsAgreementGate(ExpertsSettledGate):
-    """Beyond the paper: the two-expert settled gate whose discriminator reads each dim only as sharply as the two
-    experts agree on it at the same step.
+    """Beyond the paper: the two-expert settled gate whose discriminator, and its gates' probe, read each dim only as
+    sharply as the two experts agree on it at the same step.
 
     The gates keep what the two experts share dim by dim, and by that test some joint velocities are nearly as shared
     as the fingertip; step by step they are not (``separability.experts_share``: at the same step of the same
     episode the two experts' fingertips and targets correlate at 0.95–1, their joint velocities at 0.64–0.94). So
-    D gets each standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample), r_d the
-    correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned demonstrations
-    (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the second expert's dim does with
-    SE's. The target and the fingertip come through nearly whole, a joint velocity blurred by the bodies'
-    disagreement; nothing is thresholded. Everything else is the settled gate's."""
+    D gets each gated standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample, :meth:`blurred`),
+    r_d the correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned
+    demonstrations (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the second expert's
+    dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity blurred by the
+    bodies' disagreement; nothing is thresholded. The gates' probe (SE vs SA) reads the dims blurred alike, so what
+    it keeps open is what tells the expert from a learner as D will read it. Everything else is the settled gate's."""
 
     name, label = "experts-agreement-gate", "{head}+StateShaping+two-expert agreement gate"
 
@@ -643,10 +648,16 @@ class ExpertsAgreementGate(ExpertsSettledGate):
         r = (a * b).sum(0) / np.where(constant, 1.0, np.sqrt((a * a).sum(0) * (b * b).sum(0)))
         return torch.as_tensor(np.where(constant, 1.0, r.clip(0, 1)), dtype=torch.float32)
 
-    def seen(self, x: torch.Tensor) -> torch.Tensor:
-        """The gated dims, each then as r_d·x_d + √(1 − r_d²)·ε."""
+    def blurred(self, x: torch.Tensor) -> torch.Tensor:
+        """r_d·x_d + √(1 − r_d²)·ε per dim of a batch of gated standardised states."""
         r = self.agreement
-        return r * super().seen(x) + torch.sqrt(1 - r ** 2) * torch.randn(x.shape, generator=self.noise)
+        return r * x + torch.sqrt(1 - r ** 2) * torch.randn(x.shape, generator=self.noise)
+
+    def seen(self, x: torch.Tensor) -> torch.Tensor:
+        return self.blurred(super().seen(x))
+
+    def probed(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return self.blurred(super().probed(x, g))
 
 
 class CCA(FeatureExtractor):
