@@ -133,6 +133,7 @@ def test_check_figures_wants_table_vi_with_a_row_per_cell(tmp_path):
     assert f"missing {tmp_path / 'table6.csv'}" in problems
     assert f"missing or empty {tmp_path / 'gate_table6.png'}" in problems
     assert f"missing or empty {tmp_path / 'gate_table6_experts.png'}" in problems
+    assert f"missing or empty {tmp_path / 'gate_table6_agreement.png'}" in problems
     assert f"missing or empty {tmp_path / 'table6_experts_share.csv'}" in problems
 
 

@@ -31,7 +31,7 @@ IMITATED = {"table5_imitated": grids.TABLE5_IMITATED, "table6_imitated": grids.T
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
            "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png",
            "ta_3to2.mp4", "learning_curves_table6.png", "gate_table6.png", "gate_table6_experts.png",
-           "table6_experts_share.csv")
+           "gate_table6_agreement.png", "table6_experts_share.csv")
 
 
 def check_figures(directory: str | Path) -> list[str]:

@@ -620,8 +620,8 @@ class ExpertsAgreementGate(ExpertsSettledGate):
     The gates keep what the two experts share dim by dim, and by that test some joint velocities are nearly as shared
     as the fingertip; step by step they are not (``separability.experts_share``: at the same step of the same
     episode the two experts' fingertips and targets correlate at 0.95–1, their joint velocities at 0.64–0.94). So
-    D gets each gated standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample, :meth:`blurred`),
-    r_d the correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned
+    D gets each gated standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample,
+    :meth:`blurred`), r_d the correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned
     demonstrations (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the second expert's
     dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity blurred by the
     bodies' disagreement; nothing is thresholded. The gates' probe (SE vs SA) reads the dims blurred alike, so what
