@@ -8,7 +8,7 @@ import torch.nn.functional as F
 
 from xdimlib import methods
 from xdimlib.ail import AILConfig, AILTrainer, Discriminator
-from xdimlib.envs import StateLayout
+from xdimlib.envs import MAX_JOINTS, StateLayout
 from xdimlib.methods import airl_logit, cca, grad_reverse, mmd2, parse_method
 from xdimlib.ppo import PPOConfig
 
@@ -433,7 +433,7 @@ def test_two_expert_gate_keeps_what_two_experts_share_and_shuts_how_their_bodies
         AILTrainer(config, demos[None], demos[None], demos[None, :, :3], demos[None])
     with pytest.raises(ValueError, match="gail\\+set-gate reads no second expert's demonstrations"):
         AILTrainer(AILConfig(method="gail+set-gate"), demos[None], demos[None], demos[None, :, :3], second[None])
-    with pytest.raises(ValueError, match="expert of L \\+ 1 joints: expert_joints=6 must be at most 5"):
+    with pytest.raises(ValueError, match="expert of more joints than L: expert_joints=6 must be at most 5"):
         AILConfig(method="gail+experts-gate", expert_joints=6).validate()
     with pytest.raises(ValueError, match="experts-gate shuts the dims its shaping inserts: insert_slot must name"):
         AILConfig(method="gail+experts-gate", insert_slot="random").validate()
@@ -532,6 +532,29 @@ def test_the_agreement_gate_reads_each_dim_as_sharply_as_the_two_experts_agree(r
     torch.testing.assert_close(loaded.extractor.agreement, r)
     with pytest.raises(ValueError, match="time-aligned demonstrations of the same episodes"):
         Discriminator(config, obs, second[:2])
+
+
+def test_the_farthest_expert_gate_reads_the_expert_of_the_most_joints_as_its_second(rng):
+    """The farthest-expert gate's second expert has ``MAX_JOINTS`` joints whatever SE's body (the agreement gate's,
+    L + 1); it reads that expert's base joints for its agreement and positives, and refuses a nearer expert's."""
+    for L in (3, 4, 5):
+        near = AILConfig(method="gail+experts-agreement-gate", expert_joints=L, negatives="sa+ta",
+                         insert_value="on-manifold")
+        far = AILConfig(method="gail+experts-farthest-gate", expert_joints=L, negatives="sa+ta",
+                        insert_value="on-manifold")
+        assert (near.second_expert_joints, far.second_expert_joints) == (L + 1, MAX_JOINTS)
+    config = AILConfig(method="gail+experts-farthest-gate", negatives="sa+ta", insert_value="on-manifold")
+    names, obs = StateLayout(3).names, rng.normal(size=(4, 50, 15)).astype(np.float32)
+    second = rng.normal(size=(4, 50, StateLayout(MAX_JOINTS).dim)).astype(np.float32)
+    base = StateLayout(MAX_JOINTS).base_joints(3)
+    x_f, cos_2 = names.index("x_f"), names.index("cos θ2")
+    second[..., base[x_f]] = obs[..., x_f]  # the fingertip agrees, the rest is the far body's own
+    r = Discriminator(config, obs, second).extractor.agreement
+    assert r[x_f] == pytest.approx(1, abs=1e-5) and r[cos_2] < 0.1
+    trainer_demos = rng.normal(size=(2, 10, 15)).astype(np.float32)
+    with pytest.raises(ValueError, match=f"expected {StateLayout(MAX_JOINTS).dim} for {MAX_JOINTS} joints"):
+        AILTrainer(config, trainer_demos, trainer_demos, rng.normal(size=(2, 10, 3)).astype(np.float32),
+                   rng.normal(size=(2, 10, StateLayout(4).dim)).astype(np.float32))
 
 
 def test_a_closed_gate_carries_no_information(rng):

@@ -122,13 +122,13 @@ def test_what_two_experts_share_is_measured_per_dim_kept_and_measured_again_when
     assert by["x_t"]["correlation"] == pytest.approx(1.0) and by["y_t"]["correlation"] == pytest.approx(1.0)
     assert by["z_t"]["correlation"] is None and by["z_t"]["separability"] == 0.5  # the same targets, a constant z
     assert all(0.0 <= r["separability"] <= 1.0 for r in rows)
-    kept = runs.expert_dir(runs.expert_config(2, 0, TINY_BUDGET), tiny_copy) / "experts-share.json"
+    kept = runs.expert_dir(runs.expert_config(2, 0, TINY_BUDGET), tiny_copy) / "experts-share-j3.json"
     measure, calls = separability.held_out_accuracy, []
     monkeypatch.setattr(separability, "held_out_accuracy", lambda *a, **k: calls.append(a) or measure(*a, **k))
     assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and calls == []  # reused
     kept.write_text('{"rows": ')  # damaged: named, moved aside, measured again
     assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and len(calls) == 1
-    assert f"{kept}" in capsys.readouterr().err and kept.with_name("experts-share.json.corrupt-1").exists()
+    assert f"{kept}" in capsys.readouterr().err and kept.with_name("experts-share-j3.json.corrupt-1").exists()
     monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # other settings: measured again
     separability.experts_share(2, TINY_BUDGET, tiny_copy)
     assert len(calls) == 2
@@ -138,9 +138,10 @@ def test_the_experts_share_table_has_a_row_per_dim_and_a_dash_where_a_body_has_n
     def rows(L):
         return [{"dim": n, "separability": 0.5, "correlation": None if n.startswith("z") else 0.9}
                 for n in StateLayout(L).names]
-    table = tables.experts_share({2: rows(2), 3: rows(3)})
+    table = tables.experts_share({(2, 3): rows(2), (3, 4): rows(3), (3, 6): rows(3)})
     assert list(table["dim"]) == StateLayout(3).names
-    assert list(table.columns) == ["dim", "2 vs 3: alone", "2 vs 3: r", "3 vs 4: alone", "3 vs 4: r"]
+    assert list(table.columns) == ["dim", "2 vs 3: alone", "2 vs 3: r", "3 vs 4: alone", "3 vs 4: r", "3 vs 6: alone",
+                                   "3 vs 6: r"]
     line = table.set_index("dim")
     assert line.loc["cos θ3", "2 vs 3: alone"] == "—" and line.loc["cos θ3", "3 vs 4: alone"] == 0.5
     assert line.loc["z_f", "3 vs 4: r"] == "—" and line.loc["x_f", "2 vs 3: r"] == 0.9

@@ -101,8 +101,8 @@ class AILConfig:
 
     @property
     def second_expert_joints(self) -> int | None:
-        """The joints of the second source expert whose demonstrations the extractor reads (L + 1), or None."""
-        return self.expert_joints + 1 if self.components.extractor.second_expert else None
+        """The joints of the second source expert whose demonstrations the extractor reads, or None."""
+        return self.components.extractor.second_joints(self.expert_joints)
 
     def validate(self) -> None:
         """Fail before any training, naming the field."""
@@ -161,7 +161,7 @@ class Discriminator(nn.Module):
         super().__init__()
         method = config.components
         self.config = config
-        second = {"second_obs": second_obs} if method.extractor.second_expert else {}
+        second = {"second_obs": second_obs} if config.second_expert_joints else {}
         self.extractor = method.extractor(config, demos_obs, **second)
         self.head = method.head(self.extractor.out_dim, config)
         self.aligner = method.aligner(self.extractor.out_dim, config) if method.aligner else None
@@ -232,13 +232,14 @@ class AILTrainer:
         if demos_obs.shape[-1] != StateLayout(L).dim:
             raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
                              f"expert_joints={L}")
-        if second_obs is None and config.second_expert_joints is not None:
-            raise ValueError(f"{config.method} needs the demonstrations of a second expert ({L + 1} joints)")
-        if second_obs is not None and config.second_expert_joints is None:
+        J = config.second_expert_joints
+        if second_obs is None and J is not None:
+            raise ValueError(f"{config.method} needs the demonstrations of a second expert ({J} joints)")
+        if second_obs is not None and J is None:
             raise ValueError(f"{config.method} reads no second expert's demonstrations")
-        if second_obs is not None and second_obs.shape[-1] != StateLayout(L + 1).dim:
+        if second_obs is not None and second_obs.shape[-1] != StateLayout(J).dim:
             raise ValueError(f"the second expert's demos have width {second_obs.shape[-1]}, expected "
-                             f"{StateLayout(L + 1).dim} for {L + 1} joints")
+                             f"{StateLayout(J).dim} for {J} joints")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
@@ -256,7 +257,7 @@ class AILTrainer:
             if second_next is None or second_next.shape != second_obs.shape:
                 raise ValueError(f"{config.method} takes the second expert's transitions as positives: give its "
                                  f"next states as second_next, shaped as its states {second_obs.shape}")
-            base = StateLayout(L + 1).base_joints(L)
+            base = StateLayout(J).base_joints(L)
             self.se_obs = torch.cat([self.se_obs, _flat(second_obs[..., base]).float()])
             self.se_next = torch.cat([self.se_next, _flat(second_next[..., base]).float()])
         with torch_seeded(seeds["discriminator"]):

@@ -168,9 +168,9 @@ class FeatureExtractor(nn.Module):
     """TA's states are shaped (``insert_slot`` and ``insert_value`` apply)."""
     needs_sa: ClassVar[bool] = False
     """:meth:`fit` reads SA's rollouts (so SA is trained whatever the negatives); implied by ``paired``."""
-    second_expert: ClassVar[bool] = False
-    """It reads the demonstrations of a second source expert, of L + 1 joints (``AILConfig.second_expert_joints``),
-    given to its constructor as ``second_obs``."""
+    second_expert: ClassVar[str | None] = None
+    """It reads the demonstrations of a second source expert, given to its constructor as ``second_obs``: of L + 1
+    joints ('next') or of the most joints there are ('farthest'); None: none (:meth:`second_joints`)."""
     second_positive: ClassVar[bool] = False
     """The second source expert's states, seen as an L-joint arm at its base (``StateLayout.base_joints``), are the
     discriminator's positives beside SE's (with ``second_expert``)."""
@@ -192,6 +192,11 @@ class FeatureExtractor(nn.Module):
     @classmethod
     def check(cls, config: AILConfig) -> None:
         """Fail before any training where a setting of ``config`` means nothing to this extractor, naming it."""
+
+    @classmethod
+    def second_joints(cls, expert_joints: int) -> int | None:
+        """The joints of the second source expert it reads beside an ``expert_joints``-joint SE, or None."""
+        return {None: None, "next": expert_joints + 1, "farthest": MAX_JOINTS}[cls.second_expert]
 
     def layout(self, agent: AgentName) -> StateLayout:
         """The state layout of an agent's body: L joints for SE and SA, M for TA."""
@@ -517,11 +522,11 @@ class ExpertsGate(SetGate):
     fills in TA's states are shut (it put them there: TA cannot move them). It needs a second expert's
     demonstrations, and is not told which dims are common; SA and TA are not compared."""
 
-    name, label, second_expert = "experts-gate", "{head}+StateShaping+two-expert gate", True
+    name, label, second_expert = "experts-gate", "{head}+StateShaping+two-expert gate", "next"
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
         super().__init__(config, demos_obs)
-        base = StateLayout(config.expert_joints + 1).base_joints(config.expert_joints)
+        base = StateLayout(config.second_expert_joints).base_joints(config.expert_joints)
         self.second_states = (None if second_obs is None  # a finished run's D, loaded without fitting again
                               else self.norm(torch.as_tensor(flat_states(second_obs)[:, base]).float()))
         self.movable = torch.ones(len(self.input_names()), dtype=torch.bool)
@@ -530,7 +535,7 @@ class ExpertsGate(SetGate):
     @classmethod
     def check(cls, config: AILConfig) -> None:
         if config.expert_joints + 1 > MAX_JOINTS:
-            raise ValueError(f"{cls.name} reads the demonstrations of an expert of L + 1 joints: "
+            raise ValueError(f"{cls.name} reads the demonstrations of an expert of more joints than L: "
                              f"expert_joints={config.expert_joints} must be at most {MAX_JOINTS - 1}")
         if config.insert_slot == "random":
             raise ValueError(f"{cls.name} shuts the dims its shaping inserts: insert_slot must name fixed slots, "
@@ -633,7 +638,7 @@ class ExpertsAgreementGate(ExpertsSettledGate):
         super().__init__(config, demos_obs, second_obs)
         self.register_buffer("agreement", torch.ones(len(self.input_names())))
         if second_obs is not None:  # else a finished run's D, whose agreement its state holds
-            base = StateLayout(config.expert_joints + 1).base_joints(config.expert_joints)
+            base = StateLayout(config.second_expert_joints).base_joints(config.expert_joints)
             self.agreement[:] = self.experts_agreement(flat_states(demos_obs), flat_states(second_obs)[:, base])
 
     @staticmethod
@@ -658,6 +663,20 @@ class ExpertsAgreementGate(ExpertsSettledGate):
 
     def probed(self, x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         return self.blurred(super().probed(x, g))
+
+
+class ExpertsFarthestGate(ExpertsAgreementGate):
+    """Beyond the paper: the two-expert agreement gate whose second expert is the one of the most joints there are.
+
+    An expert of a neighbouring body moves its joints much as SE does, so their agreement blurs the joint velocities
+    little: a 4- and a 5-joint expert's θ̇ correlate at 0.83–0.94 at the same step, a 4- and a 6-joint expert's at
+    0.56–0.69, while the fingertip still agrees at 0.95–1. Reading the demonstrations of the ``MAX_JOINTS``-joint
+    expert (seen as an L-joint arm at its base) for the gates' test, the positives and the agreement alike, D reads
+    the velocities as blurred as the bodies furthest apart disagree on them. With L = ``MAX_JOINTS`` − 1 it is the
+    agreement gate. Everything else is the agreement gate's."""
+
+    name, label = "experts-farthest-gate", "{head}+StateShaping+farthest-expert agreement gate"
+    second_expert = "farthest"
 
 
 class CCA(FeatureExtractor):
@@ -923,6 +942,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-union-gate": ExpertsUnionGate,
                                                   "experts-settled-gate": ExpertsSettledGate,
                                                   "experts-agreement-gate": ExpertsAgreementGate,
+                                                  "experts-farthest-gate": ExpertsFarthestGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}

@@ -156,19 +156,21 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
     return views(L, expert_joints, M, agent_joints)
 
 
-def experts_share(expert_joints: int, budget: str,
-                  results: str | Path | None = None) -> list[dict[str, float | str | None]]:
+def experts_share(expert_joints: int, budget: str, results: str | Path | None = None,
+                  second_joints: int | None = None) -> list[dict[str, float | str | None]]:
     """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
-    the (L + 1)-joint expert's, seen as an L-joint arm at its base (``StateLayout.base_joints``, as the gates read
-    them), every ``EVERY``-th step. Per dim of the L-joint layout: the held-out accuracy of a classifier reading
-    that dim alone (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the
-    correlation of the two experts' values at the same step of the same episode (their demonstrations share the
-    targets; None for a constant dim). Kept in the L-joint expert's folder (``experts-share.json``, with the
-    settings and both demonstrations' sha256) and reused while those hold; a damaged file is moved aside."""
-    folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, expert_joints + 1)]
+    the J-joint expert's (``second_joints``; L + 1 unless told), seen as an L-joint arm at its base
+    (``StateLayout.base_joints``, as the gates read them), every ``EVERY``-th step. Per dim of the L-joint layout:
+    the held-out accuracy of a classifier reading that dim alone (``methods.PerDimClassifier``, the two-expert lean
+    gate's test; 0.5: nothing), and the correlation of the two experts' values at the same step of the same episode
+    (their demonstrations share the targets; None for a constant dim). Kept in the L-joint expert's folder
+    (``experts-share-j{J}.json``, with the settings and both demonstrations' sha256) and reused while those hold; a
+    damaged file is moved aside."""
+    J = expert_joints + 1 if second_joints is None else second_joints
+    folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, J)]
     demos = [load_demos(f) for f in folders]
     settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos]}
-    path = folders[0].parent / "experts-share.json"
+    path = folders[0].parent / f"experts-share-j{J}.json"
     with run_lock(folders[0].parent):
         try:
             stored = read_json(path) if path.exists() else None
@@ -180,7 +182,7 @@ def experts_share(expert_joints: int, budget: str,
         if stored is not None and stored.get("settings") == settings:
             return stored["rows"]
         L = StateLayout(expert_joints)
-        base = StateLayout(expert_joints + 1).base_joints(expert_joints)
+        base = StateLayout(J).base_joints(expert_joints)
         a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
         b = b[..., base]
         alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))

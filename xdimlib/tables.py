@@ -260,19 +260,19 @@ def table5_imitated(df: pd.DataFrame, seen: list[dict[str, float]], expert: dict
     return pd.DataFrame([first, *lines])
 
 
-def experts_share(shared: dict[int, list[dict]]) -> pd.DataFrame:
-    """What two experts of neighbouring bodies share per dim (``separability.experts_share``, by the L-joint
-    expert's joints L): a row per dim name, for each L the accuracy of the per-dim classifier telling the L-joint
-    expert from the (L + 1)-joint one by that dim alone and the two experts' correlation at the same step of the
-    same episode; '—' where L has no such dim or it is constant."""
-    by = {L: {r["dim"]: r for r in rows} for L, rows in shared.items()}
+def experts_share(shared: dict[tuple[int, int], list[dict]]) -> pd.DataFrame:
+    """What two experts of different bodies share per dim (``separability.experts_share``, by the two experts' joints
+    (L, J)): a row per dim name, for each pair the accuracy of the per-dim classifier telling the L-joint expert from
+    the J-joint one by that dim alone and the two experts' correlation at the same step of the same episode; '—'
+    where L has no such dim or it is constant."""
+    by = {pair: {r["dim"]: r for r in rows} for pair, rows in shared.items()}
     lines = []
     for name in max(by.values(), key=len):  # the most joints' layout names every dim of the others
         line: dict[str, object] = {"dim": name}
-        for L, rows in by.items():
+        for (L, J), rows in by.items():
             r = rows.get(name)
-            line[f"{L} vs {L + 1}: alone"] = "—" if r is None else r["separability"]
-            line[f"{L} vs {L + 1}: r"] = "—" if r is None or r["correlation"] is None else r["correlation"]
+            line[f"{L} vs {J}: alone"] = "—" if r is None else r["separability"]
+            line[f"{L} vs {J}: r"] = "—" if r is None or r["correlation"] is None else r["correlation"]
         lines.append(line)
     return pd.DataFrame(lines)
 
