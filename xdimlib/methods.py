@@ -670,7 +670,7 @@ class ExpertsFarthestGate(ExpertsAgreementGate):
 
     An expert of a neighbouring body moves its joints much as SE does, so their agreement blurs the joint velocities
     little: a 4- and a 5-joint expert's θ̇ correlate at 0.83–0.94 at the same step, a 4- and a 6-joint expert's at
-    0.56–0.69, while the fingertip still agrees at 0.95–1. Reading the demonstrations of the ``MAX_JOINTS``-joint
+    0.56–0.69, while the fingertip still agrees at 0.95–1 (``separability.experts_share``). Reading the demonstrations of the ``MAX_JOINTS``-joint
     expert (seen as an L-joint arm at its base) for the gates' test, the positives and the agreement alike, D reads
     the velocities as blurred as the bodies furthest apart disagree on them. With L = ``MAX_JOINTS`` − 1 it is the
     agreement gate. Everything else is the agreement gate's."""
