@@ -104,6 +104,14 @@ class AILConfig:
         """The joints of the second source expert whose demonstrations the extractor reads, or None."""
         return self.components.extractor.second_joints(self.expert_joints)
 
+    @property
+    def second_expert_base(self) -> np.ndarray:
+        """The indices of the second source expert's state that an L-joint arm at its base reads
+        (``StateLayout.base_joints``), in SE's layout order."""
+        if self.second_expert_joints is None:
+            raise ValueError(f"{self.method} reads no second expert's demonstrations")
+        return StateLayout(self.second_expert_joints).base_joints(self.expert_joints)
+
     def validate(self) -> None:
         """Fail before any training, naming the field."""
         method = parse_method(self.method)
@@ -257,7 +265,7 @@ class AILTrainer:
             if second_next is None or second_next.shape != second_obs.shape:
                 raise ValueError(f"{config.method} takes the second expert's transitions as positives: give its "
                                  f"next states as second_next, shaped as its states {second_obs.shape}")
-            base = StateLayout(J).base_joints(L)
+            base = config.second_expert_base
             self.se_obs = torch.cat([self.se_obs, _flat(second_obs[..., base]).float()])
             self.se_next = torch.cat([self.se_next, _flat(second_next[..., base]).float()])
         with torch_seeded(seeds["discriminator"]):

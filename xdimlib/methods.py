@@ -526,9 +526,9 @@ class ExpertsGate(SetGate):
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
         super().__init__(config, demos_obs)
-        base = StateLayout(config.second_expert_joints).base_joints(config.expert_joints)
-        self.second_states = (None if second_obs is None  # a finished run's D, loaded without fitting again
-                              else self.norm(torch.as_tensor(flat_states(second_obs)[:, base]).float()))
+        at_base = None if second_obs is None else flat_states(second_obs)[:, config.second_expert_base]
+        self.second_states = (None if at_base is None  # a finished run's D, loaded without fitting again
+                              else self.norm(torch.as_tensor(at_base).float()))
         self.movable = torch.ones(len(self.input_names()), dtype=torch.bool)
         self.movable[self.shaper.inserted()] = False
 
@@ -626,11 +626,12 @@ class ExpertsAgreementGate(ExpertsSettledGate):
     as the fingertip; step by step they are not (``separability.experts_share``: at the same step of the same
     episode the two experts' fingertips and targets correlate at 0.95–1, their joint velocities at 0.64–0.94). So
     D gets each gated standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample,
-    :meth:`blurred`), r_d the correlation of SE's and the (L + 1)-joint expert's states in dim d over their time-aligned
-    demonstrations (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the second expert's
-    dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity blurred by the
-    bodies' disagreement; nothing is thresholded. The gates' probe (SE vs SA) reads the dims blurred alike, so what
-    it keeps open is what tells the expert from a learner as D will read it. Everything else is the settled gate's."""
+    :meth:`blurred`), r_d the correlation of SE's and the second expert's (L + 1 joints) states in dim d over their
+    time-aligned demonstrations (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the
+    second expert's dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity
+    blurred by the bodies' disagreement; nothing is thresholded. The gates' probe (SE vs SA) reads the dims blurred
+    alike, so what it keeps open is what tells the expert from a learner as D will read it. Everything else is the
+    settled gate's."""
 
     name, label = "experts-agreement-gate", "{head}+StateShaping+two-expert agreement gate"
 
@@ -638,8 +639,8 @@ class ExpertsAgreementGate(ExpertsSettledGate):
         super().__init__(config, demos_obs, second_obs)
         self.register_buffer("agreement", torch.ones(len(self.input_names())))
         if second_obs is not None:  # else a finished run's D, whose agreement its state holds
-            base = StateLayout(config.second_expert_joints).base_joints(config.expert_joints)
-            self.agreement[:] = self.experts_agreement(flat_states(demos_obs), flat_states(second_obs)[:, base])
+            self.agreement[:] = self.experts_agreement(flat_states(demos_obs),
+                                                       flat_states(second_obs)[:, config.second_expert_base])
 
     @staticmethod
     def experts_agreement(a: np.ndarray, b: np.ndarray) -> torch.Tensor:
@@ -670,10 +671,10 @@ class ExpertsFarthestGate(ExpertsAgreementGate):
 
     An expert of a neighbouring body moves its joints much as SE does, so their agreement blurs the joint velocities
     little: a 4- and a 5-joint expert's θ̇ correlate at 0.83–0.94 at the same step, a 4- and a 6-joint expert's at
-    0.56–0.69, while the fingertip still agrees at 0.95–1 (``separability.experts_share``). Reading the demonstrations of the ``MAX_JOINTS``-joint
-    expert (seen as an L-joint arm at its base) for the gates' test, the positives and the agreement alike, D reads
-    the velocities as blurred as the bodies furthest apart disagree on them. With L = ``MAX_JOINTS`` − 1 it is the
-    agreement gate. Everything else is the agreement gate's."""
+    0.56–0.69, while the fingertip still agrees at 0.95–1 (``separability.experts_share``). Reading the
+    demonstrations of the ``MAX_JOINTS``-joint expert (seen as an L-joint arm at its base) for the gates' test, the
+    positives and the agreement alike, D reads the velocities as blurred as the bodies furthest apart disagree on
+    them. With L = ``MAX_JOINTS`` − 1 it is the agreement gate. Everything else is the agreement gate's."""
 
     name, label = "experts-farthest-gate", "{head}+StateShaping+farthest-expert agreement gate"
     second_expert = "farthest"
