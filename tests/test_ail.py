@@ -557,6 +557,42 @@ def test_the_farthest_expert_gate_reads_the_expert_of_the_most_joints_as_its_sec
                    rng.normal(size=(2, 10, StateLayout(4).dim)).astype(np.float32))
 
 
+def test_the_all_experts_gate_reads_each_dim_as_sharply_as_the_least_agreeing_other_body(rng):
+    """The all-experts gate reads every body's expert but SE's and TA's: the farthest as its second, the others for
+    its agreement only, which is the least of theirs; an expert of fewer joints is shaped as TA is (its missing joints
+    agree at 0), one of more read at its base. A run given the wrong experts, or a slot that leaves a smaller expert
+    no room, is refused before any training."""
+    config = AILConfig(method="gail+experts-all-gate", expert_joints=4, agent_joints=3, negatives="sa+ta",
+                       insert_value="on-manifold")
+    assert (config.second_expert_joints, config.other_expert_joints) == (MAX_JOINTS, (2, 5))
+    assert AILConfig(method="gail+experts-farthest-gate", expert_joints=4).other_expert_joints == ()
+    names = StateLayout(4).names
+    obs = rng.normal(size=(4, 50, StateLayout(4).dim)).astype(np.float32)
+    six = rng.normal(size=(4, 50, StateLayout(MAX_JOINTS).dim)).astype(np.float32)
+    five = rng.normal(size=(4, 50, StateLayout(5).dim)).astype(np.float32)
+    two = rng.normal(size=(4, 50, StateLayout(2).dim)).astype(np.float32)
+    dims = {n: names.index(n) for n in ("x_f", "θ̇2", "θ̇4")}
+    for other, layout in ((six, StateLayout(MAX_JOINTS)), (five, StateLayout(5))):
+        base = layout.base_joints(4)
+        for d in dims.values():  # both bigger experts agree with SE on x_f, θ̇2 and θ̇4
+            other[..., base[d]] = obs[..., d]
+    two[..., StateLayout(2).names.index("x_f")] = obs[..., dims["x_f"]]
+    two[..., StateLayout(2).names.index("θ̇2")] = obs[..., dims["θ̇4"]]  # slot 1 inserted: its joint 2 is SE's 4
+    r = Discriminator(config, obs, six, {2: two, 5: five}).extractor.agreement
+    assert r[dims["x_f"]] == pytest.approx(1, abs=1e-5) and r[dims["θ̇4"]] == pytest.approx(1, abs=1e-5)
+    assert r[dims["θ̇2"]] == 0  # the 2-joint arm has no joint there: shaping holds it at θ = 0
+    far = Discriminator(AILConfig(method="gail+experts-farthest-gate", expert_joints=4, agent_joints=3,
+                                  negatives="sa+ta", insert_value="on-manifold"), obs, six).extractor.agreement
+    assert bool((r <= far + 1e-6).all()) and far[dims["θ̇2"]] == pytest.approx(1, abs=1e-5)
+    demos, actions = obs[:, :10], rng.normal(size=(4, 10, 4)).astype(np.float32)
+    with pytest.raises(ValueError, match=r"experts of \[2, 5\] joints, given \[5\]"):
+        AILTrainer(config, demos, demos, actions, six[:, :10], six[:, :10], {5: five[:, :10]})
+    with pytest.raises(ValueError, match="the 2-joint expert's demos have width 15, expected 12"):
+        AILTrainer(config, demos, demos, actions, six[:, :10], six[:, :10], {2: obs[:, :10, :15], 5: five[:, :10]})
+    with pytest.raises(ValueError, match="insert_slot=4 leaves no room for its 2 missing joints"):
+        dataclasses.replace(config, insert_slot=4).validate()
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

@@ -112,6 +112,11 @@ class AILConfig:
             raise ValueError(f"{self.method} reads no second expert's demonstrations")
         return StateLayout(self.second_expert_joints).base_joints(self.expert_joints)
 
+    @property
+    def other_expert_joints(self) -> tuple[int, ...]:
+        """The joints of the other bodies' experts whose demonstrations the extractor reads beside the second's."""
+        return self.components.extractor.other_joints(self.expert_joints, self.agent_joints)
+
     def validate(self) -> None:
         """Fail before any training, naming the field."""
         method = parse_method(self.method)
@@ -165,12 +170,14 @@ class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""
 
-    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None,
+                 others_obs: dict[int, np.ndarray] | None = None):
         super().__init__()
         method = config.components
         self.config = config
         second = {"second_obs": second_obs} if config.second_expert_joints else {}
-        self.extractor = method.extractor(config, demos_obs, **second)
+        others = {"others_obs": others_obs} if config.other_expert_joints else {}
+        self.extractor = method.extractor(config, demos_obs, **second, **others)
         self.head = method.head(self.extractor.out_dim, config)
         self.aligner = method.aligner(self.extractor.out_dim, config) if method.aligner else None
         params = self.extractor.discriminator_parameters() + [
@@ -232,7 +239,8 @@ class AILTrainer:
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray,
-                 second_obs: np.ndarray | None = None, second_next: np.ndarray | None = None):
+                 second_obs: np.ndarray | None = None, second_next: np.ndarray | None = None,
+                 others_obs: dict[int, np.ndarray] | None = None):
         config.validate()
         self.config = config
         method = config.components
@@ -248,6 +256,14 @@ class AILTrainer:
         if second_obs is not None and second_obs.shape[-1] != StateLayout(J).dim:
             raise ValueError(f"the second expert's demos have width {second_obs.shape[-1]}, expected "
                              f"{StateLayout(J).dim} for {J} joints")
+        others = {} if others_obs is None else others_obs
+        if sorted(others) != sorted(config.other_expert_joints):
+            raise ValueError(f"{config.method} reads the demonstrations of the experts of "
+                             f"{list(config.other_expert_joints) or 'no other'} joints, given {sorted(others)}")
+        for j, obs in others.items():
+            if obs.shape[-1] != StateLayout(j).dim:
+                raise ValueError(f"the {j}-joint expert's demos have width {obs.shape[-1]}, expected "
+                                 f"{StateLayout(j).dim}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
@@ -269,7 +285,7 @@ class AILTrainer:
             self.se_obs = torch.cat([self.se_obs, _flat(second_obs[..., base]).float()])
             self.se_next = torch.cat([self.se_next, _flat(second_next[..., base]).float()])
         with torch_seeded(seeds["discriminator"]):
-            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs)
+            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs, others)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])
         self.iteration = 0
 

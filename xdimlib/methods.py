@@ -35,7 +35,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .envs import MAX_JOINTS, StateLayout
+from .envs import MAX_JOINTS, MIN_JOINTS, StateLayout
 from .gwil import gw_rewards
 from .ppo import Rollout
 from .seeds import IMITATION_STREAMS, streams
@@ -171,6 +171,9 @@ class FeatureExtractor(nn.Module):
     second_expert: ClassVar[str | None] = None
     """It reads the demonstrations of a second source expert, given to its constructor as ``second_obs``: of L + 1
     joints ('next') or of the most joints there are ('farthest'); None: none (:meth:`second_joints`)."""
+    other_experts: ClassVar[bool] = False
+    """Beside the second one, it reads the demonstrations of every other body's expert (neither SE's, TA's nor the
+    second expert's), given to its constructor as ``others_obs``, {joints: states} (:meth:`other_joints`)."""
     second_positive: ClassVar[bool] = False
     """The second source expert's states, seen as an L-joint arm at its base (``StateLayout.base_joints``), are the
     discriminator's positives beside SE's (with ``second_expert``)."""
@@ -197,6 +200,14 @@ class FeatureExtractor(nn.Module):
     def second_joints(cls, expert_joints: int) -> int | None:
         """The joints of the second source expert it reads beside an ``expert_joints``-joint SE, or None."""
         return {None: None, "next": expert_joints + 1, "farthest": MAX_JOINTS}[cls.second_expert]
+
+    @classmethod
+    def other_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
+        """The joints of the other bodies' experts it reads (``other_experts``), fewest first; () if none."""
+        if not cls.other_experts:
+            return ()
+        taken = {expert_joints, agent_joints, cls.second_joints(expert_joints)}
+        return tuple(j for j in range(MIN_JOINTS, MAX_JOINTS + 1) if j not in taken)
 
     def layout(self, agent: AgentName) -> StateLayout:
         """The state layout of an agent's body: L joints for SE and SA, M for TA."""
@@ -645,14 +656,16 @@ class ExpertsAgreementGate(ExpertsSettledGate):
     @staticmethod
     def experts_agreement(a: np.ndarray, b: np.ndarray) -> torch.Tensor:
         """r_d per dim of two time-aligned (N, D) batches of states: their correlation (in float64) clipped to
-        [0, 1], 1 where either is constant."""
+        [0, 1]; 1 where both are constant (they agree), 0 where only one is (it says nothing of the other)."""
         if a.shape != b.shape:
             raise ValueError(f"the agreement of two experts needs time-aligned demonstrations of the same episodes "
                              f"and lengths: got {a.shape[0]} and {b.shape[0]} states")
         a, b = (x.astype(np.float64) - x.mean(0, dtype=np.float64) for x in (a, b))
-        constant = np.minimum(a.std(0), b.std(0)) < 1e-6
-        r = (a * b).sum(0) / np.where(constant, 1.0, np.sqrt((a * a).sum(0) * (b * b).sum(0)))
-        return torch.as_tensor(np.where(constant, 1.0, r.clip(0, 1)), dtype=torch.float32)
+        constant_a, constant_b = a.std(0) < 1e-6, b.std(0) < 1e-6
+        either = constant_a | constant_b
+        r = (a * b).sum(0) / np.where(either, 1.0, np.sqrt((a * a).sum(0) * (b * b).sum(0)))
+        r = np.where(constant_a & constant_b, 1.0, np.where(either, 0.0, r.clip(0, 1)))
+        return torch.as_tensor(r, dtype=torch.float32)
 
     def blurred(self, x: torch.Tensor) -> torch.Tensor:
         """r_d·x_d + √(1 − r_d²)·ε per dim of a batch of gated standardised states."""
@@ -678,6 +691,47 @@ class ExpertsFarthestGate(ExpertsAgreementGate):
 
     name, label = "experts-farthest-gate", "{head}+StateShaping+farthest-expert agreement gate"
     second_expert = "farthest"
+
+
+class ExpertsAllGate(ExpertsFarthestGate):
+    """Beyond the paper: the farthest-expert agreement gate whose agreement r_d is the least of every other body's.
+
+    One expert of another body agrees with SE in a dim by how that pair of bodies move, and another pair may disagree
+    where it agreed: against the 6-joint expert a 4-joint SE's θ̇2 agrees at 0.59, against a 2-joint one not at all
+    (its arm has no joint there). So r_d is the least agreement with SE over the experts of every body there is but
+    SE's and TA's (:meth:`other_joints` and the second expert): D and the gates' probe read a dim only as sharply as
+    every other body's expert agrees on it. An expert of fewer joints than L is seen as an L-joint arm the way TA is,
+    by the run's shaping (the joints it lacks inserted, so r = 0 there); one of more, at its base. The gates' test
+    and the positives read the second expert (the farthest one), as the farthest-expert gate's do."""
+
+    name, label, other_experts = "experts-all-gate", "{head}+StateShaping+all-experts agreement gate", True
+
+    @classmethod
+    def check(cls, config: AILConfig) -> None:
+        super().check(config)
+        if not isinstance(config.insert_slot, (int, np.integer)):
+            raise ValueError(f"{cls.name} shapes every other body's expert of fewer joints as it shapes TA: insert_slot "
+                             f"must be one joint number, got {config.insert_slot!r}")
+        fewest = min(cls.other_joints(config.expert_joints, config.agent_joints) + (config.expert_joints,))
+        if config.insert_slot > fewest + 1:
+            raise ValueError(f"{cls.name} shapes the {fewest}-joint expert as it shapes TA: insert_slot="
+                             f"{config.insert_slot} leaves no room for its {config.expert_joints - fewest} missing "
+                             f"joints (at most {fewest + 1})")
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None,
+                 others_obs: dict[int, np.ndarray] | None = None):
+        super().__init__(config, demos_obs, second_obs)
+        se = flat_states(demos_obs)
+        for joints, obs in (others_obs or {}).items():  # none: a finished run's D, whose agreement its state holds
+            self.agreement[:] = torch.minimum(self.agreement, self.experts_agreement(se, self.as_expert(joints, obs)))
+
+    def as_expert(self, joints: int, obs: np.ndarray) -> np.ndarray:
+        """A ``joints``-joint expert's states in SE's L-joint layout, flat: shaped as TA's are where it has fewer
+        joints, at its base (``StateLayout.base_joints``) where it has more."""
+        c = self.config
+        if joints < c.expert_joints:
+            return flat_states(StateShaper(c.expert_joints, joints, c.insert_slot, c.insert_value)(obs))
+        return flat_states(obs)[:, StateLayout(joints).base_joints(c.expert_joints)]
 
 
 class CCA(FeatureExtractor):
@@ -944,6 +998,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-settled-gate": ExpertsSettledGate,
                                                   "experts-agreement-gate": ExpertsAgreementGate,
                                                   "experts-farthest-gate": ExpertsFarthestGate,
+                                                  "experts-all-gate": ExpertsAllGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}

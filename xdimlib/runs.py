@@ -104,21 +104,30 @@ class ImitationInputs:
     refs: dict[str, float]
     second: Demos | None = None
     """A second source expert's demonstrations, where the method reads them (``AILConfig.second_expert_joints``)."""
+    others: dict[int, Demos] = dataclasses.field(default_factory=dict)
+    """The other bodies' experts' demonstrations by joints, where the method reads them
+    (``AILConfig.other_expert_joints``)."""
+
+    def sources(self) -> list[Demos]:
+        """Every source expert's demonstrations, in the order of :func:`source_joints`."""
+        return [self.demos, *([self.second] if self.second else []), *self.others.values()]
 
 
 def source_joints(config: AILConfig) -> dict[str, int]:
     """The experts whose demonstrations a run reads: final.json's sha256 key of each → its joints."""
     second = config.second_expert_joints
-    return {"demos_sha256": config.expert_joints, **({"second_demos_sha256": second} if second else {})}
+    return {"demos_sha256": config.expert_joints, **({"second_demos_sha256": second} if second else {}),
+            **{f"other_demos_sha256_j{j}": j for j in config.other_expert_joints}}
 
 
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
-    demos, *second = [load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
-                      for j in source_joints(config).values()]
+    loaded = {key: load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
+              for key, j in source_joints(config).items()}
     refs = reference_scores(config.agent_joints, budget, results, wait, progress)
-    return ImitationInputs(get_budget(budget), demos, refs, second[0] if second else None)
+    return ImitationInputs(get_budget(budget), loaded["demos_sha256"], refs, loaded.get("second_demos_sha256"),
+                           {j: loaded[f"other_demos_sha256_j{j}"] for j in config.other_expert_joints})
 
 
 def _demos_spec(joints: int, budget: str | Budget) -> dict:
@@ -133,6 +142,8 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
             "demos": _demos_spec(config.expert_joints, budget),
             **({"second_demos": _demos_spec(config.second_expert_joints, budget)} if config.second_expert_joints else {}),
+            **({"other_demos": {str(j): _demos_spec(j, budget) for j in config.other_expert_joints}}
+               if config.other_expert_joints else {}),
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
 
 
@@ -171,7 +182,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     config.validate()
     directory = imitation_dir(config, inputs.budget, results)
     refs, demos = inputs.refs, inputs.demos
-    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), (demos, inputs.second)) if d is not None}
+    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), inputs.sources(), strict=True)}
 
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
         scores, artefacts = trainer.finish(directory)
@@ -185,7 +196,8 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
 
     def run(directory: Path) -> dict:
         trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions,
-                             *((inputs.second.obs, inputs.second.next_obs) if inputs.second else ()))
+                             *((inputs.second.obs, inputs.second.next_obs) if inputs.second else (None, None)),
+                             {j: d.obs for j, d in inputs.others.items()})
         schedule = Schedule(config.steps, max(config.steps // config.curve_points, 1),
                             max(config.steps // config.checkpoints, 1))
         return train(trainer, directory, schedule, lambda d: finish(trainer, d),
