@@ -9,7 +9,7 @@ A method is a **head** (the imitation algorithm), a **feature extractor** and an
 * extractors map a batch of one agent's states to features: ``shaping`` (one f_η shared by SE,
   SA and TA; TA's states shaped to L joints by eq. (8)), ``common`` (beyond the paper: f_η sees
   only the joint-independent dims; ``first-joints``, a diagnostic, only joints 1..M and the target),
-  ``gate``, ``lean-gate``, ``set-gate``, ``match-gate``, ``experts-gate`` and ``experts-lean-gate`` (beyond the
+  ``gate``, ``lean-gate``, ``set-gate``, ``match-gate`` and the two-expert ``experts-*-gate`` ones (beyond the
   paper: shaping with a learned gate per dim that closes the dims telling SA, or SE, from TA, or SE from an expert
   of another body),
   ``cca`` and ``ae`` (separate extractors for the L- and M-joint bodies, fitted on time-aligned SA/TA pairs),
