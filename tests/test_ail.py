@@ -591,6 +591,8 @@ def test_the_all_experts_gate_reads_each_dim_as_sharply_as_the_least_agreeing_ot
         AILTrainer(config, demos, demos, actions, six[:, :10], six[:, :10], {2: obs[:, :10, :15], 5: five[:, :10]})
     with pytest.raises(ValueError, match="insert_slot=4 leaves no room for its 2 missing joints"):
         dataclasses.replace(config, insert_slot=4).validate()
+    with pytest.raises(ValueError, match="insert_slot must be one joint number, got \\(2,\\)"):
+        dataclasses.replace(config, insert_slot=(2,)).validate()
 
 
 def test_a_closed_gate_carries_no_information(rng):
