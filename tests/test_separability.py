@@ -12,6 +12,7 @@ from xdimlib.evaluate import evaluate, rollout, zero_policy
 from xdimlib.methods import PerDimClassifier
 from xdimlib.ppo import PPOConfig, policy_fn
 from xdimlib.shaping import StateShaper
+from xdimlib.storage import read_json
 
 
 def test_rollout_states_end_at_the_scored_final_distance():
@@ -132,6 +133,19 @@ def test_what_two_experts_share_is_measured_per_dim_kept_and_measured_again_when
     monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # other settings: measured again
     separability.experts_share(2, TINY_BUDGET, tiny_copy)
     assert len(calls) == 2
+
+
+def test_an_expert_of_fewer_joints_is_shared_with_as_ta_is_shaped(tiny_copy):
+    """Against the 2-joint expert, the 3-joint one's dims are read in its layout with a joint at θ = 0 inserted at
+    slot 1 (as the all-experts gate reads it): that joint is constant there (no r; told apart wherever SE moves it),
+    the 2-joint arm's base joint sits in slot 2; kept under its own name and settings."""
+    rows = separability.experts_share(3, TINY_BUDGET, tiny_copy, 2)
+    assert [r["dim"] for r in rows] == StateLayout(3).names
+    by = {r["dim"]: r for r in rows}
+    assert all(by[n]["correlation"] is None for n in ("cos θ1", "sin θ1", "θ̇1", "z_f", "z_t"))
+    assert by["x_t"]["correlation"] == pytest.approx(1.0) and by["cos θ2"]["correlation"] is not None
+    kept = runs.expert_dir(runs.expert_config(3, 0, TINY_BUDGET), tiny_copy) / "experts-share-j2.json"
+    assert read_json(kept)["settings"]["insert_value"] == "on-manifold"
 
 
 def test_the_experts_share_table_has_a_row_per_dim_and_a_dash_where_a_body_has_none():

@@ -39,7 +39,7 @@ from .envs import MAX_JOINTS, MIN_JOINTS, StateLayout
 from .gwil import gw_rewards
 from .ppo import Rollout
 from .seeds import IMITATION_STREAMS, streams
-from .shaping import Array, StateShaper
+from .shaping import Array, StateShaper, in_layout
 
 if TYPE_CHECKING:
     from .ail import AILConfig
@@ -722,16 +722,10 @@ class ExpertsAllGate(ExpertsFarthestGate):
                  others_obs: dict[int, np.ndarray] | None = None):
         super().__init__(config, demos_obs, second_obs)
         se = flat_states(demos_obs)
+        c = config
         for joints, obs in (others_obs or {}).items():  # none: a finished run's D, whose agreement its state holds
-            self.agreement[:] = torch.minimum(self.agreement, self.experts_agreement(se, self.as_expert(joints, obs)))
-
-    def as_expert(self, joints: int, obs: np.ndarray) -> np.ndarray:
-        """A ``joints``-joint expert's states in SE's L-joint layout, flat: shaped as TA's are where it has fewer
-        joints, at its base (``StateLayout.base_joints``) where it has more."""
-        c = self.config
-        if joints < c.expert_joints:
-            return flat_states(StateShaper(c.expert_joints, joints, c.insert_slot, c.insert_value)(obs))
-        return flat_states(obs)[:, StateLayout(joints).base_joints(c.expert_joints)]
+            seen = flat_states(in_layout(obs, joints, c.expert_joints, c.insert_slot, c.insert_value))
+            self.agreement[:] = torch.minimum(self.agreement, self.experts_agreement(se, seen))
 
 
 class CCA(FeatureExtractor):

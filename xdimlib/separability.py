@@ -25,6 +25,7 @@ from .experts import load_demos, load_expert
 from .methods import Normalizer, PerDimClassifier, mlp
 from .ppo import policy_fn
 from .runs import expert_config, get_demos, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from .shaping import in_layout
 from .storage import CorruptFileError, read_json, write_json
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
@@ -159,17 +160,19 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
 def experts_share(expert_joints: int, budget: str, results: str | Path | None = None,
                   second_joints: int | None = None) -> list[dict[str, float | str | None]]:
     """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
-    the J-joint expert's (``second_joints``; L + 1 unless told), seen as an L-joint arm at its base
-    (``StateLayout.base_joints``, as the gates read them), every ``EVERY``-th step. Per dim of the L-joint layout:
-    the held-out accuracy of a classifier reading that dim alone (``methods.PerDimClassifier``, the two-expert lean
-    gate's test; 0.5: nothing), and the correlation of the two experts' values at the same step of the same episode
-    (their demonstrations share the targets; None for a constant dim). Kept in the L-joint expert's folder
-    (``experts-share-j{J}.json``, with the settings and both demonstrations' sha256) and reused while those hold; a
-    damaged file is moved aside."""
+    the J-joint expert's (``second_joints``; L + 1 unless told) in the L-joint layout, every ``EVERY``-th step: one of
+    more joints at its base (``StateLayout.base_joints``, as the gates read them), one of fewer shaped as Table VI's
+    rows shape TA (``shaping.in_layout``, a joint at θ = 0 inserted from slot 1; as the all-experts gate reads it).
+    Per dim of the L-joint layout: the held-out accuracy of a classifier reading that dim alone
+    (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the correlation of the two
+    experts' values at the same step of the same episode (their demonstrations share the targets; None for a dim
+    constant in either). Kept in the L-joint expert's folder (``experts-share-j{J}.json``, with the settings and both
+    demonstrations' sha256) and reused while those hold; a damaged file is moved aside."""
     J = expert_joints + 1 if second_joints is None else second_joints
     folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, J)]
     demos = [load_demos(f) for f in folders]
-    settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos]}
+    settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos],
+                **({"insert_slot": 1, "insert_value": "on-manifold"} if J < expert_joints else {})}
     path = folders[0].parent / f"experts-share-j{J}.json"
     with run_lock(folders[0].parent):
         try:
@@ -182,9 +185,8 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
         if stored is not None and stored.get("settings") == settings:
             return stored["rows"]
         L = StateLayout(expert_joints)
-        base = StateLayout(J).base_joints(expert_joints)
         a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
-        b = b[..., base]
+        b = in_layout(b, J, expert_joints, 1, "on-manifold")
         alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
         rows: list[dict[str, float | str | None]] = []
         for d, name in enumerate(L.names):
