@@ -53,6 +53,7 @@ CLI_CASES = [
     ("train-expert --joints 3 --steps 0", ["--steps", "got 0"]),
     (f"train-expert --joints 3 --results {FILE}", ["--results", "is a file"]),
     ("train-expert --joints 3 --budget none", ["--budget", "'none'"]),
+    ("train-expert --joints 3 --learner bogus", ["--learner", "bogus"]),
     ("demos --joints 3 --episodes 0", ["--episodes", "got 0"]),
     ("demos --joints 3 --episodes -5", ["--episodes", "-5"]),
     ("bench envs --num-envs 0", ["--num-envs", "got 0"]),

@@ -71,9 +71,11 @@ def _bench_ail(args: argparse.Namespace) -> None:
 
 
 def _expert_config(args: argparse.Namespace):
+    from .experts import LEARNERS
     from .runs import expert_config
     config = expert_config(args.joints, args.seed, args.budget)
-    return config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
+    config = config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
+    return dataclasses.replace(config, ppo=LEARNERS[getattr(args, "learner", "expert")])
 
 
 def _train_expert(args: argparse.Namespace) -> None:
@@ -84,6 +86,9 @@ def _train_expert(args: argparse.Namespace) -> None:
         print(f"xdim: --steps makes an expert of {args.steps:,} steps, not budget {args.budget!r}'s: imitation runs "
               "use the budget's experts")
         _steps_note(args.steps, config.ppo.batch_size)
+    if args.learner != "expert":
+        print("xdim: --learner imitation trains the imitation runs' own learner on the true reward: a reference "
+              "for what it reaches without imitating, never an expert imitation runs read")
     directory, final = get_expert(config, args.results, wait=args.wait)
     print(f"expert: {directory}" + (" (reused from the cache)" if reused else ""))
     print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
@@ -300,6 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     expert = sub.add_parser("train-expert", help="train (or reuse from the cache) a PPO expert with the true reward")
     _add_expert_args(expert)
+    expert.add_argument("--learner", choices=("expert", "imitation"), default="expert",
+                        help="the experts' PPO settings (default), or the imitation runs' learner's (a reference)")
     expert.set_defaults(func=_train_expert)
 
     demos = sub.add_parser("demos", help="roll the cached expert out into demonstrations D_SE")

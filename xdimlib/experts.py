@@ -46,6 +46,12 @@ hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3 −5.09 / −
 −4.32 / −4.85, with 128 arms −4.58 / −4.30, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
 
 
+LEARNERS = {"expert": EXPERT_PPO, "imitation": PPOConfig()}
+"""The PPO settings a true-reward run can train with: the experts' (``EXPERT_PPO``), or the imitation runs' own
+learner (``AILConfig``'s ``PPOConfig``: hidden layers of 64, the paper's γ), which on the true reward tells what the
+imitation's learner can reach in a budget without imitating (``xdim train-expert --learner imitation``)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ExpertConfig:
     """One PPO expert on an N-joint body."""
