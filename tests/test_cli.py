@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import subprocess
 import sys
@@ -46,6 +47,24 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
     with run_lock(held):
         assert main(other) == 2
     assert "is being trained by another process" in capsys.readouterr().err
+
+
+def test_train_expert_with_the_imitation_learner_is_its_own_run_scored_against_the_budget_expert(tiny_copy, capsys):
+    """``--learner imitation`` trains the imitation runs' PPO settings on the true reward under its own key (the
+    budget's expert untouched) and scores it as an imitation run is, against the budget's expert of the body."""
+    from xdimlib.experts import LEARNERS
+    from xdimlib.storage import read_json
+    assert main(["train-expert", "--joints", "2", "--budget", TINY_BUDGET, "--steps", "3200", "--learner",
+                 "imitation", "--results", str(tiny_copy)]) == 0
+    out = capsys.readouterr().out
+    expert = runs.expert_config(2, 0, TINY_BUDGET)
+    config = dataclasses.replace(expert, total_steps=3200, ppo=LEARNERS["imitation"])
+    directory = runs.expert_dir(config, tiny_copy)
+    assert f"expert: {directory}\n" in out and directory != runs.expert_dir(expert, tiny_copy)
+    assert read_json(directory / "config.json")["expert"]["ppo"]["hidden"] == 64
+    final, refs = read_json(directory / "final.json"), runs.reference_scores(2, TINY_BUDGET, tiny_copy)
+    ratio = runs.safe_ratio(final["eval_ret"], refs["expert"], refs["zero"])
+    assert f"against budget 'tiny''s expert ({refs['expert']:.2f})" in out and f"{ratio:.1%} (zero-action" in out
 
 
 def test_runs_lists_the_cache_and_evaluate_rescores_a_run(tiny_copy, capsys):

@@ -94,6 +94,12 @@ def _train_expert(args: argparse.Namespace) -> None:
     print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
           f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
           f"{final['wall_time_s']:.0f} s")
+    if args.learner != "expert":  # scored as an imitation run is, against the budget's expert of the body
+        from .runs import reference_scores, safe_ratio
+        refs = reference_scores(args.joints, args.budget, args.results, wait=args.wait)
+        print(f"  against budget {args.budget!r}'s expert ({refs['expert']:.2f}): imitation ratio "
+              f"{safe_ratio(final['eval_ret'], refs['expert'], refs['random']):.1%} (random baseline), "
+              f"{safe_ratio(final['eval_ret'], refs['expert'], refs['zero']):.1%} (zero-action baseline)")
 
 
 def _demos(args: argparse.Namespace) -> None:
