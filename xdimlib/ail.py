@@ -30,7 +30,7 @@ from .evaluate import SELECT_SEED, evaluate
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
 from .ppo import PPO, PPOConfig, Rollout, policy_fn
 from .seeds import IMITATION_STREAMS, streams, torch_seeded
-from .shaping import SlotSpec, ValueSpec, check_value, resolve_slots
+from .shaping import SlotSpec, ValueSpec, check_value, in_layout, resolve_slots
 from .storage import save_checkpoint
 
 NEGATIVES = ("sa", "ta", "sa+ta")
@@ -104,13 +104,10 @@ class AILConfig:
         """The joints of the second source expert whose demonstrations the extractor reads, or None."""
         return self.components.extractor.second_joints(self.expert_joints)
 
-    @property
-    def second_expert_base(self) -> np.ndarray:
-        """The indices of the second source expert's state that an L-joint arm at its base reads
-        (``StateLayout.base_joints``), in SE's layout order."""
-        if self.second_expert_joints is None:
-            raise ValueError(f"{self.method} reads no second expert's demonstrations")
-        return StateLayout(self.second_expert_joints).base_joints(self.expert_joints)
+    def in_expert_layout(self, obs: np.ndarray, joints: int) -> np.ndarray:
+        """A ``joints``-joint expert's states (..., 3J + 6) in SE's L-joint layout (``shaping.in_layout``): at its
+        base where it has more joints, shaped by the run's ``insert_slot`` and ``insert_value`` where it has fewer."""
+        return in_layout(obs, joints, self.expert_joints, self.insert_slot, self.insert_value)
 
     @property
     def other_expert_joints(self) -> tuple[int, ...]:
@@ -281,9 +278,8 @@ class AILTrainer:
             if second_next is None or second_next.shape != second_obs.shape:
                 raise ValueError(f"{config.method} takes the second expert's transitions as positives: give its "
                                  f"next states as second_next, shaped as its states {second_obs.shape}")
-            base = config.second_expert_base
-            self.se_obs = torch.cat([self.se_obs, _flat(second_obs[..., base]).float()])
-            self.se_next = torch.cat([self.se_next, _flat(second_next[..., base]).float()])
+            self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(second_obs, J)).float()])
+            self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(second_next, J)).float()])
         with torch_seeded(seeds["discriminator"]):
             self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs, others)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])

@@ -70,17 +70,17 @@ def _bench_ail(args: argparse.Namespace) -> None:
     print_ail(bench_ail(args.method, args.steps, args.repeats), args.method)
 
 
-def _expert_config(args: argparse.Namespace):
+def _expert_config(args: argparse.Namespace, learner: str = "expert"):
     from .experts import LEARNERS
     from .runs import expert_config
     config = expert_config(args.joints, args.seed, args.budget)
     config = config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
-    return dataclasses.replace(config, ppo=LEARNERS[getattr(args, "learner", "expert")])
+    return dataclasses.replace(config, ppo=LEARNERS[learner])
 
 
 def _train_expert(args: argparse.Namespace) -> None:
     from .runs import expert_dir, get_expert
-    config = _expert_config(args)
+    config = _expert_config(args, args.learner)
     reused = (expert_dir(config, args.results) / "final.json").exists()
     if args.steps is not None:
         print(f"xdim: --steps makes an expert of {args.steps:,} steps, not budget {args.budget!r}'s: imitation runs "

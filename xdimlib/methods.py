@@ -39,7 +39,7 @@ from .envs import MAX_JOINTS, MIN_JOINTS, StateLayout
 from .gwil import gw_rewards
 from .ppo import Rollout
 from .seeds import IMITATION_STREAMS, streams
-from .shaping import Array, StateShaper, in_layout
+from .shaping import Array, StateShaper
 
 if TYPE_CHECKING:
     from .ail import AILConfig
@@ -537,7 +537,8 @@ class ExpertsGate(SetGate):
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
         super().__init__(config, demos_obs)
-        at_base = None if second_obs is None else flat_states(second_obs)[:, config.second_expert_base]
+        at_base = (None if second_obs is None
+                   else flat_states(config.in_expert_layout(second_obs, config.second_expert_joints)))
         self.second_states = (None if at_base is None  # a finished run's D, loaded without fitting again
                               else self.norm(torch.as_tensor(at_base).float()))
         self.movable = torch.ones(len(self.input_names()), dtype=torch.bool)
@@ -650,8 +651,8 @@ class ExpertsAgreementGate(ExpertsSettledGate):
         super().__init__(config, demos_obs, second_obs)
         self.register_buffer("agreement", torch.ones(len(self.input_names())))
         if second_obs is not None:  # else a finished run's D, whose agreement its state holds
-            self.agreement[:] = self.experts_agreement(flat_states(demos_obs),
-                                                       flat_states(second_obs)[:, config.second_expert_base])
+            second = flat_states(config.in_expert_layout(second_obs, config.second_expert_joints))
+            self.agreement[:] = self.experts_agreement(flat_states(demos_obs), second)
 
     @staticmethod
     def experts_agreement(a: np.ndarray, b: np.ndarray) -> torch.Tensor:
@@ -722,9 +723,8 @@ class ExpertsAllGate(ExpertsFarthestGate):
                  others_obs: dict[int, np.ndarray] | None = None):
         super().__init__(config, demos_obs, second_obs)
         se = flat_states(demos_obs)
-        c = config
         for joints, obs in (others_obs or {}).items():  # none: a finished run's D, whose agreement its state holds
-            seen = flat_states(in_layout(obs, joints, c.expert_joints, c.insert_slot, c.insert_value))
+            seen = flat_states(config.in_expert_layout(obs, joints))
             self.agreement[:] = torch.minimum(self.agreement, self.experts_agreement(se, seen))
 
 
