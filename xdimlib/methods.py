@@ -537,10 +537,9 @@ class ExpertsGate(SetGate):
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None):
         super().__init__(config, demos_obs)
-        at_base = (None if second_obs is None
-                   else flat_states(config.in_expert_layout(second_obs, config.second_expert_joints)))
-        self.second_states = (None if at_base is None  # a finished run's D, loaded without fitting again
-                              else self.norm(torch.as_tensor(at_base).float()))
+        self.second_states = (None if second_obs is None  # a finished run's D, loaded without fitting again
+                              else self.norm(torch.as_tensor(flat_states(
+                                  config.in_expert_layout(second_obs, config.second_expert_joints))).float()))
         self.movable = torch.ones(len(self.input_names()), dtype=torch.bool)
         self.movable[self.shaper.inserted()] = False
 
@@ -639,8 +638,8 @@ class ExpertsAgreementGate(ExpertsSettledGate):
     episode the two experts' fingertips and targets correlate at 0.95–1, their joint velocities at 0.64–0.94). So
     D gets each gated standardised dim x_d as r_d·x_d + √(1 − r_d²)·ε (ε ~ N(0, 1) afresh per sample,
     :meth:`blurred`), r_d the correlation of SE's and the second expert's (L + 1 joints) states in dim d over their
-    time-aligned demonstrations (clipped to [0, 1]; 1 for a constant dim): x̃_d then correlates with x_d as the
-    second expert's dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity
+    time-aligned demonstrations (clipped to [0, 1]; 1 where both hold it constant): x̃_d then correlates with x_d as
+    the second expert's dim does with SE's. The target and the fingertip come through nearly whole, a joint velocity
     blurred by the bodies' disagreement; nothing is thresholded. The gates' probe (SE vs SA) reads the dims blurred
     alike, so what it keeps open is what tells the expert from a learner as D will read it. Everything else is the
     settled gate's."""
@@ -711,8 +710,8 @@ class ExpertsAllGate(ExpertsFarthestGate):
     def check(cls, config: AILConfig) -> None:
         super().check(config)
         if not isinstance(config.insert_slot, (int, np.integer)):
-            raise ValueError(f"{cls.name} shapes every other body's expert of fewer joints as it shapes TA: insert_slot "
-                             f"must be one joint number, got {config.insert_slot!r}")
+            raise ValueError(f"{cls.name} shapes every other body's expert of fewer joints as it shapes TA: "
+                             f"insert_slot must be one joint number, got {config.insert_slot!r}")
         fewest = min(cls.other_joints(config.expert_joints, config.agent_joints) + (config.expert_joints,))
         if config.insert_slot > fewest + 1:
             raise ValueError(f"{cls.name} shapes the {fewest}-joint expert as it shapes TA: insert_slot="

@@ -39,6 +39,8 @@ EPISODES = 200
 """Held-out episodes per policy: the evaluation targets and the next 100 (one half fits, the other tests)."""
 EVERY = 5
 """Every how many steps of an episode a state is kept (consecutive states say much the same)."""
+SHAPED = {"insert_slot": 1, "insert_value": "on-manifold"}
+"""How an expert of fewer joints than L is shaped into its layout: as Table VI's rows shape TA."""
 
 
 def held_out_accuracy(a: np.ndarray, b: np.ndarray, classifier: Callable[[int], torch.nn.Module],
@@ -162,7 +164,7 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
     """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
     the J-joint expert's (``second_joints``; L + 1 unless told) in the L-joint layout, every ``EVERY``-th step: one of
     more joints at its base (``StateLayout.base_joints``, as the gates read them), one of fewer shaped as Table VI's
-    rows shape TA (``shaping.in_layout``, a joint at θ = 0 inserted from slot 1; as the all-experts gate reads it).
+    rows shape TA (``shaping.in_layout`` with ``SHAPED``; as the all-experts gate reads it).
     Per dim of the L-joint layout: the held-out accuracy of a classifier reading that dim alone
     (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the correlation of the two
     experts' values at the same step of the same episode (their demonstrations share the targets; None for a dim
@@ -172,7 +174,7 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
     folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, J)]
     demos = [load_demos(f) for f in folders]
     settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos],
-                **({"insert_slot": 1, "insert_value": "on-manifold"} if J < expert_joints else {})}
+                **(SHAPED if J < expert_joints else {})}
     path = folders[0].parent / f"experts-share-j{J}.json"
     with run_lock(folders[0].parent):
         try:
@@ -186,7 +188,7 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
             return stored["rows"]
         L = StateLayout(expert_joints)
         a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
-        b = in_layout(b, J, expert_joints, 1, "on-manifold")
+        b = in_layout(b, J, expert_joints, **SHAPED)
         alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
         rows: list[dict[str, float | str | None]] = []
         for d, name in enumerate(L.names):
