@@ -2,8 +2,8 @@
 
 import pytest
 
-from xdimlib import grids
-from xdimlib.ail import trains_source_agent
+from xdimlib import grids, methods
+from xdimlib.ail import source_agent_share, trains_source_agent
 from xdimlib.plan import pipeline_configs, plan
 
 
@@ -13,7 +13,12 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     assert set(grids.table5_configs("default", 5)) <= set(configs) and set(grids.table1_configs("default", 3)) <= set(configs)
     p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0})
     assert p.runs == len(configs)
-    assert p.env_steps == sum(c.steps * (2 if trains_source_agent(c) else 1) for c in configs)
+    assert p.env_steps == sum(round(c.steps * (1 + source_agent_share(c))) for c in configs)
+    settled = grids.imitation_config("default", "gail+experts-all-gate", expert_joints=4, agent_joints=3,
+                                     negatives="sa+ta", insert_value="on-manifold")
+    assert source_agent_share(settled) == methods.ExpertsAllGate.SETTLE_AT == 0.5  # SA stops half-way
+    assert source_agent_share(grids.imitation_config("default", "gail+gate", negatives="sa+ta")) == 1.0
+    assert source_agent_share(grids.imitation_config("default", "gail+common", negatives="ta")) == 0.0
     assert p.expert_env_steps == 1_500_000 * 2 + 3_000_000 * 3
     assert p.core_hours == pytest.approx((p.env_steps / 10_000 + p.expert_env_steps / 5_000) / 3600)
     assert p.wall_hours(4) == pytest.approx(p.core_hours / 4)

@@ -163,6 +163,15 @@ def trains_source_agent(config: AILConfig) -> bool:
             or method.extractor.paired or method.extractor.needs_sa)
 
 
+def source_agent_share(config: AILConfig) -> float:
+    """SA's env steps over a run as a share of TA's: 0 where no term needs SA, the extractor's ``SETTLE_AT`` where
+    it settles (SA stops there), else 1."""
+    if not trains_source_agent(config):
+        return 0.0
+    settle_at = config.components.extractor.SETTLE_AT
+    return 1.0 if settle_at is None else settle_at
+
+
 class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""

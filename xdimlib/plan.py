@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from . import grids
-from .ail import AILConfig, AILTrainer, trains_source_agent
+from .ail import AILConfig, AILTrainer, source_agent_share
 from .budgets import get_budget, results_dir, seeds_for
 from .envs import BatchedReacherEnv
 
@@ -73,7 +73,7 @@ class Plan:
 
 def plan(budget: str, rates: dict[str, float]) -> Plan:
     configs = pipeline_configs(budget)
-    env_steps = sum(c.steps * (2 if trains_source_agent(c) else 1) for c in configs)
+    env_steps = sum(round(c.steps * (1 + source_agent_share(c))) for c in configs)
     expert_steps = sum(get_budget(budget).expert_steps[j] for j in EXPERT_JOINTS)
     seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"]
     return Plan(budget, len(configs), env_steps, expert_steps, seconds / 3600)
