@@ -63,9 +63,17 @@ def test_finished_runs_are_scored_against_their_source_expert(tiny_copy):
     # common's discriminator reads exactly the fingertip and target
     assert all(s[separability.DISCRIMINATOR] == s["fingertip and target"] for s in seen)
     assert all(0.0 <= v <= 1.0 for s in seen for v in s.values())
+    assert read_json(folders[0] / "views-8.json")["settings"]["threads"] == separability.THREADS == 1
     for folder in folders:
         (folder / "views-8.json").unlink()
-    assert seen == separability.imitated_views(folders, episodes=8)  # deterministic
+    threads = torch.get_num_threads()
+    other = 2 if threads == 1 else 1
+    torch.set_num_threads(other)  # a caller on another number of threads measures the same, and keeps its own
+    try:
+        assert seen == separability.imitated_views(folders, episodes=8)  # deterministic
+        assert torch.get_num_threads() == other
+    finally:
+        torch.set_num_threads(threads)
     expert, _, _ = runs.imitation_policies(folders[0])
     source = separability.held_out_states(policy_fn(expert), 3, episodes=8)
     ta = separability.held_out_states(policy_fn(runs.imitation_policies(folders[1])[1]), 2, episodes=8)

@@ -43,3 +43,15 @@ def torch_seeded(seed: int) -> Iterator[None]:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         yield
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block (or, as a decorator, the function) on ``n`` torch threads, restoring the caller's after: a
+    measurement's result then does not depend on how many threads the process calling it happens to use."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

@@ -25,6 +25,7 @@ from .experts import load_demos, load_expert
 from .methods import Normalizer, PerDimClassifier, mlp
 from .ppo import policy_fn
 from .runs import expert_config, get_demos, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from .seeds import torch_threads
 from .shaping import in_layout
 from .storage import CorruptFileError, read_json, write_json
 
@@ -41,6 +42,9 @@ EVERY = 5
 """Every how many steps of an episode a state is kept (consecutive states say much the same)."""
 SHAPED = {"insert_slot": 1, "insert_value": "on-manifold"}
 """How an expert of fewer joints than L is shaped into its layout: as Table VI's rows shape TA."""
+THREADS = 1
+"""torch threads of every measurement here (rollouts and classifiers), whatever the caller's: its result is then the
+same in any process on any machine."""
 
 
 def held_out_accuracy(a: np.ndarray, b: np.ndarray, classifier: Callable[[int], torch.nn.Module],
@@ -122,11 +126,12 @@ def stored_views(path: Path, settings: dict) -> dict[str, float] | None:
     return {n: stored["views"][n] for n in names} if stored.get("settings") == settings else None
 
 
+@torch_threads(THREADS)
 def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> list[dict[str, float]]:
     """Each finished imitation run's TA against its source expert: ``views`` and ``DISCRIMINATOR``; an expert's
     states are rolled out once. Each run's are kept in its folder (``views-<episodes>.json``, with the settings
     they were measured with) and reused while those hold; a damaged file is moved aside and measured again."""
-    settings = {"episodes": episodes, "every": EVERY, "steps": STEPS}
+    settings = {"episodes": episodes, "every": EVERY, "steps": STEPS, "threads": THREADS}
     experts: dict[Path, np.ndarray] = {}
     seen = []
     for run in map(Path, run_folders):
@@ -150,6 +155,7 @@ def imitated_views(run_folders: list[str | Path], episodes: int = EPISODES) -> l
     return seen
 
 
+@torch_threads(THREADS)
 def expert_views(expert_joints: int, agent_joints: int, budget: str, results: str | Path | None = None,
                  episodes: int = EPISODES) -> dict[str, float]:
     """The M-joint expert, trained on the true reward, against the L-joint one (``views``): where a TA that
@@ -159,6 +165,7 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
     return views(L, expert_joints, M, agent_joints)
 
 
+@torch_threads(THREADS)
 def experts_share(expert_joints: int, budget: str, results: str | Path | None = None,
                   second_joints: int | None = None) -> list[dict[str, float | str | None]]:
     """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
@@ -173,7 +180,7 @@ def experts_share(expert_joints: int, budget: str, results: str | Path | None = 
     J = expert_joints + 1 if second_joints is None else second_joints
     folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, J)]
     demos = [load_demos(f) for f in folders]
-    settings = {"every": EVERY, "steps": STEPS, "demos_sha256": [d.meta["sha256"] for d in demos],
+    settings = {"every": EVERY, "steps": STEPS, "threads": THREADS, "demos_sha256": [d.meta["sha256"] for d in demos],
                 **(SHAPED if J < expert_joints else {})}
     path = folders[0].parent / f"experts-share-j{J}.json"
     with run_lock(folders[0].parent):
