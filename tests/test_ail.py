@@ -595,6 +595,32 @@ def test_the_all_experts_gate_reads_each_dim_as_sharply_as_the_least_agreeing_ot
         dataclasses.replace(config, insert_slot=(2,)).validate()
 
 
+def test_the_all_experts_union_gate_takes_every_other_bodys_expert_as_positives(rng):
+    """SE's transitions, the 6-joint expert's at its base, then each other body's expert's in SE's layout (the 2-joint
+    one shaped as TA is, the 5-joint one at its base) are D's positives; their next states must come with them. The
+    all-experts gate reads the same experts for its agreement only."""
+    config = AILConfig(method="gail+experts-all-union-gate", expert_joints=4, agent_joints=3, negatives="sa+ta",
+                       insert_value="on-manifold", steps=800, ppo=SMALL_PPO)
+    obs, nxt, actions = _demos(rng, joints=4)
+    six, six_next = (rng.normal(size=(4, 50, StateLayout(MAX_JOINTS).dim)).astype(np.float32) for _ in range(2))
+    others = {j: rng.normal(size=(4, 50, StateLayout(j).dim)).astype(np.float32) for j in (2, 5)}
+    others_next = {j: rng.normal(size=x.shape).astype(np.float32) for j, x in others.items()}
+    trainer = AILTrainer(config, obs, nxt, actions, six, six_next, others, others_next)
+    width = StateLayout(4).dim
+    assert trainer.se_obs.shape == (4 * 200, width)
+    two = torch.as_tensor(config.in_expert_layout(others[2], 2)).reshape(-1, width)
+    five_next = torch.as_tensor(others_next[5][..., StateLayout(5).base_joints(4)]).reshape(-1, width)
+    torch.testing.assert_close(trainer.se_obs[400:600], two)
+    torch.testing.assert_close(trainer.se_next[600:], five_next)
+    assert bool((two[:, StateLayout(4).names.index("θ̇2")] == 0).all())  # a joint the 2-joint arm lacks: θ = 0
+    alone = AILTrainer(dataclasses.replace(config, method="gail+experts-all-gate"), obs, nxt, actions, six, six_next,
+                       others, others_next)
+    assert alone.se_obs.shape == (2 * 200, width)  # SE and the 6-joint expert only
+    with pytest.raises(ValueError, match="give the 5-joint expert's next states in others_next"):
+        AILTrainer(config, obs, nxt, actions, six, six_next, others, {2: others_next[2]})
+    trainer.iterate()  # one round runs on every expert's positives
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

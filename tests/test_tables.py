@@ -126,9 +126,9 @@ def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
 def test_check_figures_wants_table_vi_with_a_row_per_cell(tmp_path):
     from xdimlib.check import EXPECTED_ROWS, check_figures
 
-    # the set gate and the seven two-expert gates each on 3 → 2 (with and without the prior) and the four other
+    # the set gate and the eight two-expert gates each on 3 → 2 (with and without the prior) and the four other
     # pairs, the match gate and first-joints on 3 → 2 twice each, three baselines for each of the agent bodies 2, 3, 4
-    assert EXPECTED_ROWS["table6"] == 8 * (2 + 4) + 2 + 2 + 9
+    assert EXPECTED_ROWS["table6"] == 9 * (2 + 4) + 2 + 2 + 9
     problems = check_figures(tmp_path)
     assert f"missing {tmp_path / 'table6.csv'}" in problems
     assert f"missing or empty {tmp_path / 'gate_table6.png'}" in problems

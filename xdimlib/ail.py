@@ -246,7 +246,7 @@ class AILTrainer:
 
     def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray,
                  second_obs: np.ndarray | None = None, second_next: np.ndarray | None = None,
-                 others_obs: dict[int, np.ndarray] | None = None):
+                 others_obs: dict[int, np.ndarray] | None = None, others_next: dict[int, np.ndarray] | None = None):
         config.validate()
         self.config = config
         method = config.components
@@ -289,6 +289,14 @@ class AILTrainer:
                                  f"next states as second_next, shaped as its states {second_obs.shape}")
             self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(second_obs, J)).float()])
             self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(second_next, J)).float()])
+        if method.extractor.others_positive:  # and every other body's expert's, in SE's layout
+            nexts = {} if others_next is None else others_next
+            for j, obs in others.items():
+                if j not in nexts or nexts[j].shape != obs.shape:
+                    raise ValueError(f"{config.method} takes the other experts' transitions as positives: give the "
+                                     f"{j}-joint expert's next states in others_next, shaped as its states {obs.shape}")
+                self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(obs, j)).float()])
+                self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(nexts[j], j)).float()])
         with torch_seeded(seeds["discriminator"]):
             self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs, others)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])

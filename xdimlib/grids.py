@@ -78,6 +78,7 @@ TABLE6_ROWS = (
     ("gail+experts-agreement-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+experts-farthest-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+experts-all-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gail+experts-all-union-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
     ("gail+match-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, False),
     ("gail+first-joints", {"negatives": "ta"}, False),
 )
@@ -87,14 +88,15 @@ and the two-expert gates, the set gate testing SE against an (L + 1)-joint exper
 alone, that with both experts as the discriminator's positives, that with TA alone as the negatives once its
 gates have settled half-way, that reading each dim as sharply as the two experts agree on it, that with the
 expert of the most joints as its second expert, and that reading each dim as sharply as the least agreeing of every
-other body's expert, on the same settings (their designs chosen on selection targets), on every pair; on 3 → 2 the
+other body's expert, and that with every other body's expert among the positives, on the same settings (their designs chosen on selection targets), on every pair; on 3 → 2 the
 match gate (the set gate testing TA against SE), and the diagnostic told the other description of the expert's reach
 that an M-joint arm can copy (its first M joints and the target), with TA as the negatives as ``common``'s best
 row."""
 TABLE6_IMITATED = (("gail+set-gate", "sa+ta"), ("gail+experts-gate", "sa+ta"), ("gail+experts-lean-gate", "sa+ta"),
                    ("gail+experts-union-gate", "sa+ta"), ("gail+experts-settled-gate", "sa+ta"),
                    ("gail+experts-agreement-gate", "sa+ta"), ("gail+experts-farthest-gate", "sa+ta"),
-                   ("gail+experts-all-gate", "sa+ta"), ("gail+match-gate", "sa+ta"), ("gail+first-joints", "ta"))
+                   ("gail+experts-all-gate", "sa+ta"), ("gail+experts-all-union-gate", "sa+ta"),
+                   ("gail+match-gate", "sa+ta"), ("gail+first-joints", "ta"))
 """The (method, negatives) of Table VI whose 3 → 2 runs its table of what TA imitates reads: all of them."""
 
 

@@ -177,6 +177,9 @@ class FeatureExtractor(nn.Module):
     second_positive: ClassVar[bool] = False
     """The second source expert's states, seen as an L-joint arm at its base (``StateLayout.base_joints``), are the
     discriminator's positives beside SE's (with ``second_expert``)."""
+    others_positive: ClassVar[bool] = False
+    """Every other body's expert's states, seen in SE's layout (``AILConfig.in_expert_layout``), are the
+    discriminator's positives too (with ``other_experts``)."""
     SETTLE_AT: ClassVar[float | None] = None
     """The fraction of the run after which the extractor has chosen: :meth:`fit` gets no SA rollouts and the
     discriminator's negatives are TA's alone, so SA, which only the fit needed by then, takes no more env steps
@@ -727,6 +730,19 @@ class ExpertsAllGate(ExpertsFarthestGate):
             self.agreement[:] = torch.minimum(self.agreement, self.experts_agreement(se, seen))
 
 
+class ExpertsAllUnionGate(ExpertsAllGate):
+    """Beyond the paper: the all-experts agreement gate whose discriminator takes every other body's expert as its
+    positives.
+
+    The union gate's reason, for every body: with the second expert's states among the positives, what only SE's body
+    does no longer marks an expert, but what SE's and the 6-joint body do alike still can. With the states of the
+    experts of every body but TA's among them (each in SE's layout as the gate reads it: one of fewer joints shaped as
+    TA is, one of more at its base), an expert is what all of them are: a joint velocity TA's arm would have to
+    copy from SE's body is no mark of one. Gates, probe, agreement and settling are the all-experts gate's."""
+
+    name, label, others_positive = "experts-all-union-gate", "{head}+StateShaping+all-experts union gate", True
+
+
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
     time-aligned next states (ridge ``disc.cca_reg``), refitted every iteration as the paper's
@@ -992,6 +1008,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-agreement-gate": ExpertsAgreementGate,
                                                   "experts-farthest-gate": ExpertsFarthestGate,
                                                   "experts-all-gate": ExpertsAllGate,
+                                                  "experts-all-union-gate": ExpertsAllUnionGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}

@@ -197,7 +197,8 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     def run(directory: Path) -> dict:
         trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions,
                              *((inputs.second.obs, inputs.second.next_obs) if inputs.second else (None, None)),
-                             {j: d.obs for j, d in inputs.others.items()})
+                             {j: d.obs for j, d in inputs.others.items()},
+                             {j: d.next_obs for j, d in inputs.others.items()})
         schedule = Schedule(config.steps, max(config.steps // config.curve_points, 1),
                             max(config.steps // config.checkpoints, 1))
         return train(trainer, directory, schedule, lambda d: finish(trainer, d),
