@@ -616,7 +616,7 @@ def test_the_all_experts_union_gate_takes_every_other_bodys_expert_as_positives(
     alone = AILTrainer(dataclasses.replace(config, method="gail+experts-all-gate"), obs, nxt, actions, six, six_next,
                        others, others_next)
     assert alone.se_obs.shape == (2 * 200, width)  # SE and the 6-joint expert only
-    with pytest.raises(ValueError, match="give the 5-joint expert's next states in others_next"):
+    with pytest.raises(ValueError, match="the 5-joint expert's transitions as positives: give its next states as others_next"):
         AILTrainer(config, obs, nxt, actions, six, six_next, others, {2: others_next[2]})
     trainer.iterate()  # one round runs on every expert's positives
 

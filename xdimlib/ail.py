@@ -283,20 +283,15 @@ class AILTrainer:
         self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
         self.se_actions = _flat(demos_actions).float()
         self.se_shape = demos_obs.shape[:2]  # (episodes, steps)
-        if method.extractor.second_positive:  # the second expert's states, as an L-joint arm at its base, join SE's
-            if second_next is None or second_next.shape != second_obs.shape:
-                raise ValueError(f"{config.method} takes the second expert's transitions as positives: give its "
-                                 f"next states as second_next, shaped as its states {second_obs.shape}")
-            self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(second_obs, J)).float()])
-            self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(second_next, J)).float()])
-        if method.extractor.others_positive:  # and every other body's expert's, in SE's layout
-            nexts = {} if others_next is None else others_next
-            for j, obs in others.items():
-                if j not in nexts or nexts[j].shape != obs.shape:
-                    raise ValueError(f"{config.method} takes the other experts' transitions as positives: give the "
-                                     f"{j}-joint expert's next states in others_next, shaped as its states {obs.shape}")
-                self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(obs, j)).float()])
-                self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(nexts[j], j)).float()])
+        positives = ([("second_next", J, second_obs, second_next)] if method.extractor.second_positive else []) + (
+            [("others_next", j, obs, (others_next or {}).get(j)) for j, obs in others.items()]
+            if method.extractor.others_positive else [])
+        for arg, j, obs, nxt in positives:  # other experts' transitions, in SE's layout, join SE's as positives
+            if nxt is None or nxt.shape != obs.shape:
+                raise ValueError(f"{config.method} takes the {j}-joint expert's transitions as positives: give its "
+                                 f"next states as {arg}, shaped as its states {obs.shape}")
+            self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(obs, j)).float()])
+            self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(nxt, j)).float()])
         with torch_seeded(seeds["discriminator"]):
             self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs, others)
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])

@@ -87,8 +87,9 @@ test reads the gated dims together, on the gates' settings and constants (chosen
 and the two-expert gates, the set gate testing SE against an (L + 1)-joint expert, the same testing each dim
 alone, that with both experts as the discriminator's positives, that with TA alone as the negatives once its
 gates have settled half-way, that reading each dim as sharply as the two experts agree on it, that with the
-expert of the most joints as its second expert, and that reading each dim as sharply as the least agreeing of every
-other body's expert, and that with every other body's expert among the positives, on the same settings (their designs chosen on selection targets), on every pair; on 3 → 2 the
+expert of the most joints as its second expert, that reading each dim as sharply as the least agreeing of every
+other body's expert, and that with every other body's expert among the positives too, on the same settings (their
+designs chosen on selection targets, the last level there with the one before it), on every pair; on 3 → 2 the
 match gate (the set gate testing TA against SE), and the diagnostic told the other description of the expert's reach
 that an M-joint arm can copy (its first M joints and the target), with TA as the negatives as ``common``'s best
 row."""
