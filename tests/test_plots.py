@@ -56,6 +56,30 @@ def test_a_figure_drawn_again_is_the_same_file_byte_for_byte(tmp_path):
     assert b"CreationDate" not in first[1].read_bytes()
 
 
+def test_a_figure_png_is_stored_in_256_colours(tmp_path):
+    from PIL import Image
+
+    def drawn():
+        fig, ax = plt.subplots(figsize=(12, 6))
+        rng = np.random.default_rng(0)
+        for i in range(12):
+            ax.fill_between(np.arange(200), rng.normal(size=200) - 1, rng.normal(size=200) + 1 + i, alpha=0.2)
+        return fig
+
+    png = plots.save_figure(drawn(), tmp_path, "bands", "caption")[0]
+    rgba, reference = tmp_path / "rgba.png", drawn()
+    reference.text(0.01, 0.005, "caption", fontsize=6, color="0.4")  # as save_figure puts it
+    reference.savefig(rgba, dpi=150, bbox_inches="tight")
+    with Image.open(png) as stored, Image.open(rgba) as full:
+        assert stored.mode == "P" and len(stored.getpalette()) <= 3 * 256
+        assert stored.size == full.size
+        difference = np.abs(np.asarray(stored.convert("RGB"), float) - np.asarray(full.convert("RGB"), float))
+    assert difference.mean() < 2  # of 255: the same picture
+    assert png.stat().st_size < rgba.stat().st_size / 2
+    shown = matplotlib.image.imread(png)  # as `xdim check-figures` reads it
+    assert shown.ndim == 3 and float(np.std(shown)) > 0.01
+
+
 def test_a_notebook_shows_a_small_copy_of_a_figure(tmp_path):
     from PIL import Image
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -17,16 +18,27 @@ from .methods import adversarial, method_label  # noqa: E402
 
 
 def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -> list[Path]:
-    """A figure as PNG and PDF in ``out_dir``, the caption (what generated it) in its corner."""
+    """A figure as PNG (in 256 colours, :func:`save_png`) and PDF in ``out_dir``, the caption (what generated it) in
+    its corner."""
+    from PIL import Image as PILImage
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fig.text(0.01, 0.005, caption, fontsize=6, color="0.4")
-    paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
-    for p in paths:
-        metadata = None if p.suffix == ".png" else {"Creator": caption, "CreationDate": None}  # no date: byte-stable
-        fig.savefig(p, dpi=150, bbox_inches="tight", metadata=metadata)
+    png, pdf = out_dir / f"{name}.png", out_dir / f"{name}.pdf"
+    drawn = io.BytesIO()
+    fig.savefig(drawn, format="png", dpi=150, bbox_inches="tight")
+    with PILImage.open(drawn) as image:
+        save_png(image, png)
+    fig.savefig(pdf, dpi=150, bbox_inches="tight", metadata={"Creator": caption, "CreationDate": None})  # byte-stable
     plt.close(fig)
-    return paths
+    return [png, pdf]
+
+
+def save_png(image, target: str | Path | io.BytesIO) -> None:
+    """A PIL image stored as an optimised PNG in 256 colours: a third or less of the bytes of matplotlib's RGBA
+    (the PDF beside a figure keeps it as drawn)."""
+    image.convert("RGB").quantize(256).save(target, "PNG", optimize=True)
 
 
 PREVIEW_WIDTH = 1200
@@ -36,8 +48,6 @@ PREVIEW_WIDTH = 1200
 def preview(path: str | Path, width: int = PREVIEW_WIDTH):
     """A figure's PNG as a notebook shows it: scaled down to ``width`` pixels at most and stored in 256 colours, so that
     an executed notebook carries a fraction of the file's bytes."""
-    import io
-
     from IPython.display import Image
     from PIL import Image as PILImage
 
@@ -45,7 +55,7 @@ def preview(path: str | Path, width: int = PREVIEW_WIDTH):
         small = image.convert("RGB")
     small.thumbnail((width, small.height))
     data = io.BytesIO()
-    small.quantize(256).save(data, "PNG", optimize=True)
+    save_png(small, data)
     return Image(data=data.getvalue(), format="png")
 
 
