@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from PIL import Image as PILImage  # noqa: E402
 
 from . import __version__  # noqa: E402
 from .envs import StateLayout  # noqa: E402
@@ -20,8 +21,6 @@ from .methods import adversarial, method_label  # noqa: E402
 def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -> list[Path]:
     """A figure as PNG (in 256 colours, :func:`save_png`) and PDF in ``out_dir``, the caption (what generated it) in
     its corner."""
-    from PIL import Image as PILImage
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fig.text(0.01, 0.005, caption, fontsize=6, color="0.4")
@@ -35,9 +34,9 @@ def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -
     return [png, pdf]
 
 
-def save_png(image, target: str | Path | io.BytesIO) -> None:
-    """A PIL image stored as an optimised PNG in 256 colours: a third or less of the bytes of matplotlib's RGBA
-    (the PDF beside a figure keeps it as drawn)."""
+def save_png(image: PILImage.Image, target: str | Path | io.BytesIO) -> None:
+    """An image stored as an optimised PNG in 256 colours: the committed figures take 2.8 MB so, 10 MB as matplotlib's
+    RGBA (the PDF beside a figure keeps it as drawn)."""
     image.convert("RGB").quantize(256).save(target, "PNG", optimize=True)
 
 
@@ -49,7 +48,6 @@ def preview(path: str | Path, width: int = PREVIEW_WIDTH):
     """A figure's PNG as a notebook shows it: scaled down to ``width`` pixels at most and stored in 256 colours, so that
     an executed notebook carries a fraction of the file's bytes."""
     from IPython.display import Image
-    from PIL import Image as PILImage
 
     with PILImage.open(path) as image:
         small = image.convert("RGB")
