@@ -35,8 +35,8 @@ def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -
 
 
 def save_png(image: PILImage.Image, target: str | Path | io.BytesIO) -> None:
-    """An image stored as an optimised PNG in 256 colours: the committed figures take 2.9 MB so, 10.4 MB as matplotlib's
-    RGBA (the PDF beside a figure keeps it as drawn)."""
+    """An image stored as an optimised PNG in 256 colours (the committed figures: 2.9 MB in all, against 10.4 MB as
+    matplotlib's RGBA); the PDF beside a figure keeps it as drawn."""
     image.convert("RGB").quantize(256).save(target, "PNG", optimize=True)
 
 
