@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import platform
 import re
 import shutil
 import subprocess
@@ -9,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from conftest import TINY_BUDGET, kill_at_call
 
 from xdimlib import cache, runs
@@ -104,6 +106,13 @@ def test_damage_to_each_artefact_is_named_and_the_run_moved_aside(tiny_copy, cap
         shutil.copytree(good, directory)
         assert runs.finished_imitation(CONFIG, TINY_BUDGET, tiny_copy) is not None, case
     assert len(list(directory.parent.glob(directory.name + ".corrupt-*"))) == len(DAMAGE)  # nothing deleted
+
+
+def test_a_run_records_the_machine_it_was_trained_on(tiny_copy):
+    """Seeded runs are bit-identical on one machine, not across CPUs: config.json names the CPU and torch's kernels."""
+    saved = json.loads((runs.expert_dir(runs.expert_config(2, 0, TINY_BUDGET), tiny_copy) / "config.json").read_text())
+    assert saved["machine"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert saved["machine"]["cpu"] and saved["machine"]["platform"] == platform.platform()
 
 
 @pytest.mark.slow

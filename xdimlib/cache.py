@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import platform
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -35,6 +36,19 @@ final.json): every cached run of an older schema is then redone, never reused.""
 Fields = dict[str, type | tuple[type, ...]]
 """Expected final.json fields and their JSON types."""
 NUMBER = (int, float)
+
+
+def machine() -> dict[str, str]:
+    """The machine a run is trained on, which config.json records beside the versions: seeded runs are bit-identical
+    on one machine, not across CPUs, because torch picks its kernels by the CPU's instruction set."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        cpu = next(line.split(":", 1)[1].strip() for line in lines if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass  # not Linux, or no model name: the architecture stands in
+    return {"cpu": cpu, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "platform": platform.platform()}
 
 
 class RunLockedError(RuntimeError):
@@ -134,7 +148,7 @@ def cached_run(directory: Path, spec: dict, train: Callable[[Path], dict], field
         def start() -> Path:
             directory.mkdir(parents=True, exist_ok=True)
             write_json(directory / "config.json", {**spec, "schema": RESULTS_SCHEMA, "xdimlib": __version__,
-                                                   "torch": torch.__version__})
+                                                   "torch": torch.__version__, "machine": machine()})
             return directory
 
         try:
