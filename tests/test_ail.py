@@ -621,6 +621,42 @@ def test_the_all_experts_union_gate_takes_every_other_bodys_expert_as_positives(
     trainer.iterate()  # one round runs on every expert's positives
 
 
+def test_the_bounded_gate_reads_a_value_beyond_ses_range_as_ses_extreme(rng):
+    """The bounded gate clamps each standardised dim to the range of SE's demonstrations before the blur, in what D
+    and the gates' probe read: within it, it reads as the all-experts union gate does; any value beyond it, however far,
+    as SE's extreme. A finished run's D keeps the range."""
+    config = AILConfig(method="gail+experts-bounded-gate", expert_joints=4, agent_joints=3, negatives="sa+ta",
+                       insert_value="on-manifold")
+    obs = rng.normal(size=(4, 50, StateLayout(4).dim)).astype(np.float32)
+    six = rng.normal(size=(4, 50, StateLayout(MAX_JOINTS).dim)).astype(np.float32)
+    others = {j: rng.normal(size=(4, 50, StateLayout(j).dim)).astype(np.float32) for j in (2, 5)}
+    d = StateLayout(4).names.index("θ̇4")
+    for x, i in ((six, StateLayout(MAX_JOINTS).base_joints(4)[d]), (others[5], StateLayout(5).base_joints(4)[d]),
+                 (others[2], StateLayout(2).names.index("θ̇2"))):  # every other expert half agrees with SE on θ̇4
+        x[..., i] = 0.6 * obs[..., d] + 0.8 * x[..., i]
+    bounded = Discriminator(config, obs, six, others).extractor
+    union = Discriminator(dataclasses.replace(config, method="gail+experts-all-union-gate"), obs, six, others).extractor
+    assert 0 < float(bounded.agreement[d]) < 1  # a dim read through the blur, neither whole nor noise
+    se = bounded.demo_states
+    torch.testing.assert_close(bounded.low, se.min(0).values)
+    torch.testing.assert_close(bounded.high, se.max(0).values)
+    state = bounded.noise.get_state()
+
+    def read(ex: methods.ExpertsAllUnionGate, x: torch.Tensor, probe: bool = False) -> torch.Tensor:
+        ex.noise.set_state(state)
+        return ex.probed(x, torch.ones(x.shape[1])) if probe else ex.seen(x)
+
+    x, far, edge = se[:200], se[:200].clone(), se[:200].clone()
+    far[:, d], edge[:, d] = 1000.0, bounded.high[d]
+    for probe in (False, True):
+        torch.testing.assert_close(read(bounded, x, probe), read(union, x, probe))
+        torch.testing.assert_close(read(bounded, far, probe), read(bounded, edge, probe))
+        assert not torch.allclose(read(union, far, probe), read(union, edge, probe))
+    loaded = Discriminator(config, obs)
+    loaded.load_state_dict(Discriminator(config, obs, six, others).state_dict())
+    torch.testing.assert_close(loaded.extractor.high, bounded.high)
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

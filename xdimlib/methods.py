@@ -743,6 +743,31 @@ class ExpertsAllUnionGate(ExpertsAllGate):
     name, label, others_positive = "experts-all-union-gate", "{head}+StateShaping+all-experts union gate", True
 
 
+class ExpertsBoundedGate(ExpertsAllUnionGate):
+    """Beyond the paper: the all-experts union gate whose discriminator, and its gates' probe, read each dim within
+    the range SE's demonstrations span.
+
+    The blur r_d·x_d + √(1 − r_d²)·ε hides what r_d says only of values on SE's scale: a 5-joint expert holds its
+    last joint nearly straight, so every other body's last joint, bent, lies up to 200 of SE's standard deviations out
+    in cos θ5 (``separability.experts_share`` puts r at 0.10 there), and even a tenth of it stands out of the noise.
+    D then reads how straight TA holds its last joint, and the probe (SE vs SA) keeps such dims open and the
+    fingertip's y, which they make redundant, shut. So each standardised dim is clamped to SE's demonstrations' least
+    and greatest value before the blur (:meth:`blurred`); within that range nothing changes. Everything else is the
+    all-experts union gate's."""
+
+    name, label = "experts-bounded-gate", "{head}+StateShaping+bounded all-experts union gate"
+
+    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None,
+                 others_obs: dict[int, np.ndarray] | None = None):
+        super().__init__(config, demos_obs, second_obs, others_obs)
+        self.register_buffer("low", self.demo_states.min(0).values)
+        self.register_buffer("high", self.demo_states.max(0).values)
+
+    def blurred(self, x: torch.Tensor) -> torch.Tensor:
+        """The agreement gate's blur of each dim clamped to [``low``, ``high``], SE's range."""
+        return super().blurred(torch.clamp(x, self.low, self.high))
+
+
 class CCA(FeatureExtractor):
     """Separate linear extractors for the two bodies: the canonical directions of SA's and TA's
     time-aligned next states (ridge ``disc.cca_reg``), refitted every iteration as the paper's
@@ -1009,6 +1034,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-farthest-gate": ExpertsFarthestGate,
                                                   "experts-all-gate": ExpertsAllGate,
                                                   "experts-all-union-gate": ExpertsAllUnionGate,
+                                                  "experts-bounded-gate": ExpertsBoundedGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
