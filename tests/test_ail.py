@@ -652,7 +652,8 @@ def test_the_bounded_gate_reads_a_value_beyond_ses_range_as_ses_extreme(rng):
         torch.testing.assert_close(read(bounded, x, probe), read(union, x, probe))
         torch.testing.assert_close(read(bounded, far, probe), read(bounded, edge, probe))
         assert not torch.allclose(read(union, far, probe), read(union, edge, probe))
-    loaded = Discriminator(config, obs)
+    loaded = Discriminator(config, rng.normal(size=obs.shape).astype(np.float32))  # its own range, until replaced
+    assert not torch.allclose(loaded.extractor.high, bounded.high)
     loaded.load_state_dict(Discriminator(config, obs, six, others).state_dict())
     torch.testing.assert_close(loaded.extractor.high, bounded.high)
 
