@@ -750,9 +750,8 @@ class ExpertsBoundedGate(ExpertsAllUnionGate):
     The blur r_d·x_d + √(1 − r_d²)·ε hides what r_d says only of values on SE's scale: a 5-joint expert holds its
     last joint nearly straight, and the other bodies' experts, bending theirs further there, lie up to some 200 of
     SE's standard deviations out in cos θ5 (on 5 → 4 the least agreement r is 0.10 there), where even a tenth of
-    such a value stands out of the noise.
-    D then reads how straight TA holds its last joint, and the probe (SE vs SA) keeps such dims open and the
-    fingertip's y, which they make redundant, shut. So each standardised dim is clamped to SE's demonstrations' least
+    such a value stands out of the noise. D then reads how straight TA holds its last joint, and the probe (SE vs
+    SA) keeps such dims open and the fingertip's y, which they make redundant, shut. So each standardised dim is clamped to SE's demonstrations' least
     and greatest value before the blur (:meth:`blurred`); within that range nothing changes. Everything else is the
     all-experts union gate's."""
 
