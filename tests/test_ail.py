@@ -658,6 +658,35 @@ def test_the_bounded_gate_reads_a_value_beyond_ses_range_as_ses_extreme(rng):
     torch.testing.assert_close(loaded.extractor.high, bounded.high)
 
 
+def test_the_stepwise_gate_keeps_a_dim_every_expert_follows_step_by_step_however_its_marginal_differs(rng,
+                                                                                                     monkeypatch):
+    """SE apart from SA on x_f and y_f. Every other body's expert differs from SE in both dims' marginals, but its
+    y_f is SE's at the same step, shifted (r = 1), its x_f independent of SE's (r ≈ 0). The bounded gate, testing
+    the experts by each dim's marginal alone, shuts both; the stepwise gate weighs each dim's test by 1 − r and keeps
+    y_f, shutting x_f."""
+    monkeypatch.setattr(methods.LeanGate, "OPEN_PRICE", 0.3)
+    L = StateLayout(4)
+    obs = rng.normal(size=(4, 100, L.dim)).astype(np.float32)
+    x_f, y_f = (L.names.index(n) for n in ("x_f", "y_f"))
+    obs[..., [x_f, y_f]] += 3.0
+    experts = {j: rng.normal(size=(4, 100, StateLayout(j).dim)).astype(np.float32) for j in (2, 5, MAX_JOINTS)}
+    for j, x in experts.items():
+        x[..., StateLayout(j).names.index("y_f")] = obs[..., y_f] - 3.0
+    config = AILConfig(method="gail+experts-stepwise-gate", expert_joints=4, agent_joints=3, negatives="sa+ta",
+                       insert_value="on-manifold")
+    others = {j: experts[j] for j in (2, 5)}
+    sa, ta = (rng.normal(size=(400, StateLayout(j).dim)).astype(np.float32) for j in (4, 3))
+    rows = {}
+    for method in ("gail+experts-bounded-gate", "gail+experts-stepwise-gate"):
+        ex = Discriminator(dataclasses.replace(config, method=method), obs, experts[MAX_JOINTS], others).extractor
+        rows[method] = _fit(ex, sa, ta)
+    r = ex.agreement
+    assert r[y_f] == pytest.approx(1, abs=1e-5) and r[x_f] < 0.2
+    torch.testing.assert_close(ex.test_weights(), 1 - r)
+    assert max(rows["gail+experts-bounded-gate"][f"gate[{n}]"] for n in ("x_f", "y_f")) < 0.5
+    assert rows["gail+experts-stepwise-gate"]["gate[x_f]"] < 0.5 < rows["gail+experts-stepwise-gate"]["gate[y_f]"]
+
+
 def test_a_closed_gate_carries_no_information(rng):
     """With a dim's gate shut, the discriminator's features are the same whatever that dim holds; an open
     gate passes its dim whole."""

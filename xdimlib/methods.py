@@ -430,11 +430,15 @@ class Gate(Shaping):
             g = torch.sigmoid(self.gate)
             tests = self.body_losses(*(self.gated(x, g) for x in self.compared(x_sa[i_sa], x_ta[i_ta], generator)))
             paid, paid_metrics = self.price(g, x_sa[i_sa], generator)
-            loss = tests.sum() + paid
+            loss = (self.test_weights() * tests).sum() + paid
             self.gate_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.gate_optimizer.step()
         return {"gate_domain_loss": tests.mean().item(), **paid_metrics, **self.gate_values()}
+
+    def test_weights(self) -> torch.Tensor | float:
+        """How much each of :meth:`body_losses`' tests counts in the gates' loss: all alike."""
+        return 1.0
 
     def gate_values(self) -> dict[str, float]:
         """The ``gate[dim]`` columns: σ(w) per dim."""
@@ -751,9 +755,9 @@ class ExpertsBoundedGate(ExpertsAllUnionGate):
     last joint nearly straight, and the other bodies' experts, bending theirs further there, lie up to some 200 of
     SE's standard deviations out in cos θ5 (on 5 → 4 the least agreement r is 0.10 there), where even a tenth of
     such a value stands out of the noise. D then reads how straight TA holds its last joint, and the probe (SE vs
-    SA) keeps such dims open and the fingertip's y, which they make redundant, shut. So each standardised dim is clamped to SE's demonstrations' least
-    and greatest value before the blur (:meth:`blurred`); within that range nothing changes. Everything else is the
-    all-experts union gate's."""
+    SA) keeps such dims open and the fingertip's y, which they make redundant, shut. So each standardised dim is
+    clamped to SE's demonstrations' least and greatest value before the blur (:meth:`blurred`); within that range
+    nothing changes. Everything else is the all-experts union gate's."""
 
     name, label = "experts-bounded-gate", "{head}+StateShaping+bounded all-experts union gate"
 
@@ -766,6 +770,25 @@ class ExpertsBoundedGate(ExpertsAllUnionGate):
     def blurred(self, x: torch.Tensor) -> torch.Tensor:
         """The agreement gate's blur of each dim clamped to [``low``, ``high``], SE's range."""
         return super().blurred(torch.clamp(x, self.low, self.high))
+
+
+class ExpertsStepwiseGate(ExpertsBoundedGate):
+    """Beyond the paper: the bounded gate whose test of the experts counts each dim only as much as they disagree on
+    it at the same step.
+
+    The gates' adversary tells SE's states from the farthest expert's one dim at a time, by its marginal alone, and by
+    that test two dims can look alike that step by step are not: on 4 → 2 it tells the 4- from the 6-joint expert by
+    the fingertip's y about as well as by θ̇4 (separability 0.57 and 0.60), though at the same step the two experts'
+    y_f agree at r 0.95 and their θ̇4 at 0.59 (the least over the other bodies' experts). Where two experts reach
+    alike, their fingertips differ in where along the path they are, not in where they go. So each dim's test is
+    weighed by 1 − r_d in the gates' loss (:meth:`test_weights`): a dim every other body's expert follows step by step
+    is barely pushed shut, one they do not follow, as hard as before. Everything else is the bounded gate's."""
+
+    name, label = "experts-stepwise-gate", "{head}+StateShaping+stepwise bounded all-experts gate"
+
+    def test_weights(self) -> torch.Tensor:
+        """1 − r_d per dim, r the agreement D's blur reads."""
+        return 1 - self.agreement
 
 
 class CCA(FeatureExtractor):
@@ -1035,6 +1058,7 @@ EXTRACTORS: dict[str, type[FeatureExtractor]] = {"shaping": Shaping, "cca": CCA,
                                                   "experts-all-gate": ExpertsAllGate,
                                                   "experts-all-union-gate": ExpertsAllUnionGate,
                                                   "experts-bounded-gate": ExpertsBoundedGate,
+                                                  "experts-stepwise-gate": ExpertsStepwiseGate,
                                                   "first-joints": FirstJoints,
                                                   "cca-aligned": AlignedCCA, "cca-once": FrozenCCA, "raw": Raw}
 ALIGNERS: dict[str, type[Aligner]] = {"dann": Dann, "mmd": Mmd}
