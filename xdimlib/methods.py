@@ -778,8 +778,8 @@ class ExpertsStepwiseGate(ExpertsBoundedGate):
 
     The gates' adversary tells SE's states from the farthest expert's one dim at a time, by its marginal alone, and by
     that test two dims can look alike that step by step are not: on 4 → 2 it tells the 4- from the 6-joint expert by
-    the fingertip's y about as well as by θ̇4 (separability 0.57 and 0.60), though at the same step the two experts'
-    y_f agree at r 0.95 and their θ̇4 at 0.59 (the least over the other bodies' experts). Where two experts reach
+    the fingertip's y about as well as by θ̇4 (``separability.experts_share``: 0.57 and 0.60), though at the same step
+    y_f agrees at r 0.95 and θ̇4 at 0.59 (the least over the other bodies' experts). Where two experts reach
     alike, their fingertips differ in where along the path they are, not in where they go. So each dim's test is
     weighed by 1 − r_d in the gates' loss (:meth:`test_weights`): a dim every other body's expert follows step by step
     is barely pushed shut, one they do not follow, as hard as before. Everything else is the bounded gate's."""
