@@ -1,0 +1,115 @@
+"""The kept methods' run keys and a two-iteration trace of each, against the values recorded before the methods
+became a package (``tests/golden/methods.json``): a refactor that changes a run's identity or a single bit of its
+training fails here, naming the run."""
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from xdimlib import grids
+from xdimlib.ail import AILConfig, AILTrainer
+from xdimlib.cache import machine
+from xdimlib.envs import StateLayout
+from xdimlib.methods import method_names
+from xdimlib.ppo import PPOConfig
+from xdimlib.runs import expert_config, expert_dir, imitation_dir
+
+GOLDEN = json.loads((Path(__file__).parent / "golden" / "methods.json").read_text())
+PPO = PPOConfig(num_envs=4, num_steps=50, minibatch_size=100, update_epochs=1)
+STEPWISE = "gail+experts-stepwise-gate"
+
+
+def describe(budget: str, c: dict) -> str:
+    return (f"{budget}:{c['method']}:{c['expert_joints']}to{c['agent_joints']}:c{c['action_prior']}:{c['negatives']}:"
+            f"slot{c['insert_slot']}:v{c['insert_value']}:att{int(c['attention'])}:{c['steps']}:s{c['seed']}")
+
+
+def grid_configs(budget: str) -> list[AILConfig]:
+    """Every table's configs (five seeds) and the stepwise gate's runs at 3M steps (seeds 0–4 and 15–19)."""
+    configs = (grids.table1_configs(budget, 5) + grids.table2_configs(budget, 5) + grids.table3_configs(budget, 5)
+               + grids.table4_configs(budget, 5) + grids.table4_configs(budget, 5, 1.0, "gail+common")
+               + grids.attention_configs(budget, 5) + grids.table5_configs(budget, 5))
+    configs += [grids.imitation_config(budget, STEPWISE, s, expert_joints=L, agent_joints=M, negatives="sa+ta",
+                                       insert_value="on-manifold", action_prior=1.0, steps=3_000_000)
+                for L, M in grids.TABLE5_JOINTS for s in [*range(5), *range(15, 20)]]
+    return configs
+
+
+@pytest.mark.parametrize("budget", ["quick", "default"])
+def test_every_kept_runs_folder_name_and_key_are_as_recorded(budget):
+    recorded = {k: v for k, v in GOLDEN["run_dirs"].items() if k.startswith(f"{budget}:")}
+    found = {describe(budget, c.to_dict()): imitation_dir(c, budget, "/R").name for c in grid_configs(budget)}
+    found.update({f"{budget}:expert{j}": expert_dir(expert_config(j, 0, budget), "/R").name for j in range(2, 7)})
+    assert set(recorded) <= set(found), f"runs no grid makes any more: {sorted(set(recorded) - set(found))[:5]}"
+    changed = {k: (recorded[k], found[k]) for k in recorded if found[k] != recorded[k]}
+    assert not changed, f"{len(changed)} run keys changed, e.g. {next(iter(changed.items()))}"
+
+
+def _demos(joints: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    g = np.random.default_rng(seed)
+    d = StateLayout(joints).dim
+    return (g.normal(size=(6, 50, d)).astype(np.float32), g.normal(size=(6, 50, d)).astype(np.float32),
+            g.uniform(-1, 1, size=(6, 50, joints)).astype(np.float32))
+
+
+def trace_configs() -> list[AILConfig]:
+    """Every method the registry lists and accepts, on small runs; then three other settings."""
+    configs = []
+    for method in method_names():
+        gate = "gate" in method.split("+")[1]
+        config = AILConfig(method=method, steps=400, seed=3, action_prior=0.5, ppo=PPO,
+                           **({"negatives": "sa+ta", "insert_value": "on-manifold"} if gate else {}))
+        try:
+            config.validate()
+        except ValueError:
+            continue
+        configs.append(config)
+    return configs + [
+        AILConfig(method="gail+common", negatives="ta", steps=400, seed=4, ppo=PPO, action_prior=1.0),
+        AILConfig(method="airl+shaping", insert_slot=2, insert_value="random", attention=True, steps=400, seed=5,
+                  ppo=PPO),
+        AILConfig(method=STEPWISE, expert_joints=4, agent_joints=3, negatives="sa+ta", insert_value="on-manifold",
+                  steps=400, seed=6, ppo=PPO, action_prior=1.0)]
+
+
+def trace(config: AILConfig) -> dict[str, str]:
+    """Two iterations on synthetic demonstrations: the sha256 of their metrics rows and of the trainer's tensors."""
+    obs, nxt, act = _demos(config.expert_joints, 0)
+    J = config.second_expert_joints
+    second = _demos(J, 1)[:2] if J else (None, None)
+    others = {j: _demos(j, 10 + j) for j in config.other_expert_joints}
+    trainer = AILTrainer(config, obs, nxt, act, *second, {j: d[0] for j, d in others.items()},
+                         {j: d[1] for j, d in others.items()})
+    rows = [{k: repr(v) for k, v in trainer.iterate().items()} for _ in range(2)]
+    tensors = []
+
+    def walk(x):
+        if isinstance(x, torch.Tensor):
+            tensors.append(hashlib.sha256(x.detach().contiguous().numpy().tobytes()).hexdigest()[:16])
+        elif isinstance(x, dict):
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, (list, tuple)):
+            for v in x:
+                walk(v)
+
+    walk(trainer.state_dict())
+    return {"rows_sha256": hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest(),
+            "tensors_sha256": hashlib.sha256(json.dumps(sorted(tensors)).encode()).hexdigest(),
+            "ta_learned_reward": rows[-1]["ta_learned_reward"]}
+
+
+def test_the_traces_cover_every_method_the_registry_accepts():
+    assert {describe("trace", c.to_dict()) for c in trace_configs()} == set(GOLDEN["traces"])
+
+
+@pytest.mark.parametrize("config", trace_configs(), ids=lambda c: describe("trace", c.to_dict()))
+def test_two_iterations_of_every_kept_method_are_bit_identical_to_the_recorded_ones(config):
+    here = {k: machine()[k] for k in GOLDEN["machine"]}
+    if here != GOLDEN["machine"]:
+        pytest.skip(f"traces recorded on {GOLDEN['machine']}; this machine is {here}: torch picks other kernels")
+    assert trace(config) == GOLDEN["traces"][describe("trace", config.to_dict())]
