@@ -62,7 +62,7 @@ run_pipeline() {
     esac
   done
   setup
-  "$PY" -m xdimlib.options --budget "$budget" ${jobs:+--jobs "$jobs"} ${seeds:+--seeds "$seeds"} ${scheduler:+--scheduler "$scheduler"} || exit 2
+  "$PY" -m xdimlib.pipeline.parameters --budget "$budget" ${jobs:+--jobs "$jobs"} ${seeds:+--seeds "$seeds"} ${scheduler:+--scheduler "$scheduler"} || exit 2
   [[ -z $only || -f notebooks/$only.ipynb ]] || die "--only: no notebook named $only in notebooks/"
   local figures=$ROOT/figures
   [[ $budget == quick ]] && figures=$ROOT/figures/quick

@@ -5,18 +5,19 @@ training fails here, naming the run."""
 import hashlib
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
-from xdimlib import grids
-from xdimlib.ail import AILConfig, AILTrainer
-from xdimlib.cache import machine
-from xdimlib.envs import StateLayout
-from xdimlib.methods import method_names
-from xdimlib.ppo import PPOConfig
-from xdimlib.runs import expert_config, expert_dir, imitation_dir
+from xdimlib.core.provenance import machine
+from xdimlib.imitation.ail import AILConfig, AILTrainer
+from xdimlib.imitation.methods import method_names
+from xdimlib.learn.ppo import PPOConfig
+from xdimlib.pipeline import grids
+from xdimlib.pipeline.runs import expert_config, expert_dir, imitation_dir
+from xdimlib.sim.envs import StateLayout
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "methods.json").read_text())
 PPO = PPOConfig(num_envs=4, num_steps=50, minibatch_size=100, update_epochs=1)
@@ -49,11 +50,12 @@ def test_every_kept_runs_folder_name_and_key_are_as_recorded(budget):
     assert not changed, f"{len(changed)} run keys changed, e.g. {next(iter(changed.items()))}"
 
 
-def _demos(joints: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _demos(joints: int, seed: int) -> SimpleNamespace:
     g = np.random.default_rng(seed)
     d = StateLayout(joints).dim
-    return (g.normal(size=(6, 50, d)).astype(np.float32), g.normal(size=(6, 50, d)).astype(np.float32),
-            g.uniform(-1, 1, size=(6, 50, joints)).astype(np.float32))
+    return SimpleNamespace(obs=g.normal(size=(6, 50, d)).astype(np.float32),
+                           next_obs=g.normal(size=(6, 50, d)).astype(np.float32),
+                           actions=g.uniform(-1, 1, size=(6, 50, joints)).astype(np.float32))
 
 
 def trace_configs() -> list[AILConfig]:
@@ -78,12 +80,10 @@ def trace_configs() -> list[AILConfig]:
 
 def trace(config: AILConfig) -> dict[str, str]:
     """Two iterations on synthetic demonstrations: the sha256 of their metrics rows and of the trainer's tensors."""
-    obs, nxt, act = _demos(config.expert_joints, 0)
-    J = config.second_expert_joints
-    second = _demos(J, 1)[:2] if J else (None, None)
-    others = {j: _demos(j, 10 + j) for j in config.other_expert_joints}
-    trainer = AILTrainer(config, obs, nxt, act, *second, {j: d[0] for j, d in others.items()},
-                         {j: d[1] for j, d in others.items()})
+    L, *second_and_others = config.source_joints  # as recorded: SE's seed 0, the second expert's 1, the others' 10 + j
+    extractor = config.components.extractor
+    seeds = {extractor.second_joints(L): 1, **{j: 10 + j for j in extractor.other_joints(L, config.agent_joints)}}
+    trainer = AILTrainer(config, {L: _demos(L, 0), **{j: _demos(j, seeds[j]) for j in second_and_others}})
     rows = [{k: repr(v) for k, v in trainer.iterate().items()} for _ in range(2)]
     tensors = []
 

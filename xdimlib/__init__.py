@@ -4,23 +4,19 @@ Importing the package registers the N-joint reacher with gymnasium as ``xdimlib/
 """
 
 import os
-from importlib.metadata import PackageNotFoundError, version
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must be set before mujoco is imported
 
 import gymnasium as gym
 
-try:
-    __version__ = version("xdimlib")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+local"
+from .core.provenance import __version__
 
 if "xdimlib/Reacher-v0" not in gym.registry:
     gym.register(
         id="xdimlib/Reacher-v0",
-        entry_point="xdimlib.envs:ReacherEnv",
-        vector_entry_point="xdimlib.envs:BatchedReacherEnv",
+        entry_point="xdimlib.sim.envs:ReacherEnv",
+        vector_entry_point="xdimlib.sim.envs:BatchedReacherEnv",
         max_episode_steps=50,  # envs.EPISODE_STEPS, as gymnasium's Reacher-v5 (the batched env truncates itself)
         disable_env_checker=True,
     )

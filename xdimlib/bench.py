@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import statistics
 import time
+from types import SimpleNamespace
 from collections.abc import Callable
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
-from .envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv, StateLayout
+from .sim.envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv, StateLayout
 
 
 def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
@@ -112,8 +113,8 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
     PPO settings, beside the raw simulator (and, with ``vs_sb3``, Stable-Baselines3's PPO), in one run."""
     import torch
 
-    from .experts import EXPERT_PPO
-    from .ppo import PPO, PPOConfig
+    from .learn.experts import EXPERT_PPO
+    from .learn.ppo import PPO, PPOConfig
 
     configs = {"imitation": PPOConfig(), "expert": EXPERT_PPO}
     shares: dict[str, list[float]] = {name: [] for name in configs}  # fraction of each run spent collecting
@@ -168,16 +169,16 @@ def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int =
     Synthetic demonstrations (random states) stand in for an expert: throughput does not depend
     on what the demos contain.
     """
-    from .ail import AILConfig, AILTrainer
-    from .ppo import PPO, PPOConfig
+    from .imitation.ail import AILConfig, AILTrainer
+    from .learn.ppo import PPO, PPOConfig
 
     config = AILConfig(method=method, steps=steps)
-    obs, actions = synthetic_demos(config.expert_joints)
+    sources = synthetic_sources(config.source_joints)
 
     agents = {"n": 1}
 
     def ail() -> int:
-        trainer = AILTrainer(config, obs, obs, actions)
+        trainer = AILTrainer(config, sources)
         agents["n"] = 2 if trainer.sa is not None else 1
         while trainer.steps < steps:
             trainer.iterate()
@@ -205,23 +206,26 @@ def print_ail(rates: dict[str, float], method: str) -> None:
           f"{note}); per agent: {ratio / agents:.2f} ({agents} agent(s) learning at once)")
 
 
-def synthetic_demos(expert_joints: int, episodes: int = 100) -> tuple[np.ndarray, np.ndarray]:
-    """Random states and actions in an expert's layout: throughput does not depend on what demos contain."""
-    rng = np.random.default_rng(0)
-    obs = rng.normal(size=(episodes, EPISODE_STEPS, StateLayout(expert_joints).dim)).astype(np.float32)
-    return obs, rng.uniform(-1, 1, size=(episodes, EPISODE_STEPS, expert_joints)).astype(np.float32)
+def synthetic_sources(source_joints: tuple[int, ...], episodes: int = 100) -> dict[int, SimpleNamespace]:
+    """Random states (their own next states) and actions in each source body's layout: throughput does not depend
+    on what demos contain."""
+    rng, sources = np.random.default_rng(0), {}
+    for j in source_joints:
+        obs = rng.normal(size=(episodes, EPISODE_STEPS, StateLayout(j).dim)).astype(np.float32)
+        actions = rng.uniform(-1, 1, size=(episodes, EPISODE_STEPS, j)).astype(np.float32)
+        sources[j] = SimpleNamespace(obs=obs, next_obs=obs, actions=actions)
+    return sources
 
 
 def cluster_task(method: str, negatives: str, steps: int, seed: int) -> int:
     """One imitation run of ``steps`` on synthetic demos in a worker (one torch thread); its env steps."""
     import torch
 
-    from .ail import AILConfig, AILTrainer
+    from .imitation.ail import AILConfig, AILTrainer
 
     torch.set_num_threads(1)
     config = AILConfig(method=method, negatives=negatives, steps=steps, seed=seed)
-    obs, actions = synthetic_demos(config.expert_joints)
-    trainer = AILTrainer(config, obs, obs, actions)
+    trainer = AILTrainer(config, synthetic_sources(config.source_joints))
     while trainer.steps < steps:
         trainer.iterate()
     return trainer.env_steps

@@ -9,9 +9,10 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from . import options
-from .ail import NEGATIVES
-from .shaping import VALUE_NAMES
+from .core import options
+from .pipeline import parameters
+from .imitation.ail import NEGATIVES
+from .sim.shaping import VALUE_NAMES
 
 
 class Parser(argparse.ArgumentParser):
@@ -71,15 +72,15 @@ def _bench_ail(args: argparse.Namespace) -> None:
 
 
 def _expert_config(args: argparse.Namespace, learner: str = "expert"):
-    from .experts import LEARNERS
-    from .runs import expert_config
+    from .learn.experts import LEARNERS
+    from .pipeline.runs import expert_config
     config = expert_config(args.joints, args.seed, args.budget)
     config = config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
     return dataclasses.replace(config, ppo=LEARNERS[learner])
 
 
 def _train_expert(args: argparse.Namespace) -> None:
-    from .runs import expert_dir, get_expert
+    from .pipeline.runs import expert_dir, get_expert
     config = _expert_config(args, args.learner)
     reused = (expert_dir(config, args.results) / "final.json").exists()
     if args.steps is not None:
@@ -95,7 +96,7 @@ def _train_expert(args: argparse.Namespace) -> None:
           f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
           f"{final['wall_time_s']:.0f} s")
     if args.learner != "expert":  # scored as an imitation run is, against the budget's expert of the body
-        from .runs import reference_scores, safe_ratio
+        from .pipeline.runs import reference_scores, safe_ratio
         refs = reference_scores(args.joints, args.budget, args.results, wait=args.wait)
         print(f"  against budget {args.budget!r}'s expert ({refs['expert']:.2f}): imitation ratio "
               f"{safe_ratio(final['eval_ret'], refs['expert'], refs['random']):.1%} (random baseline), "
@@ -103,8 +104,8 @@ def _train_expert(args: argparse.Namespace) -> None:
 
 
 def _demos(args: argparse.Namespace) -> None:
-    from .experts import load_demos
-    from .runs import get_demos
+    from .learn.experts import load_demos
+    from .pipeline.runs import get_demos
     directory = get_demos(_expert_config(args), args.results, args.episodes, wait=args.wait)
     demos = load_demos(directory)
     print(f"demos: {directory} ({demos.obs.shape[0]} episodes, mean return {demos.meta['mean_return']:.2f})")
@@ -137,8 +138,8 @@ IMITATE_FLAGS = {"expert_joints": "--expert-joints", "agent_joints": "--agent-jo
 
 def _imitation_config(args: argparse.Namespace):
     """The run's config from the flags, every flag and combination checked (one line naming the flags)."""
-    from .grids import imitation_config
-    from .methods import parse_method
+    from .pipeline.grids import imitation_config
+    from .imitation.methods import parse_method
     method = parse_method(args.method)
     shaping = [flag for flag, value in (("--insert-slot", args.insert_slot), ("--insert-value", args.insert_value))
                if value is not None]
@@ -172,7 +173,7 @@ def _steps_note(asked: int, rollout: int, flag: str = "--steps") -> None:
 
 
 def _imitate(args: argparse.Namespace) -> None:
-    from .runs import finished_imitation, imitation_dir, imitation_inputs, run_imitation
+    from .pipeline.runs import finished_imitation, imitation_dir, imitation_inputs, run_imitation
     config = _imitation_config(args)
     results = args.results
     reused = finished_imitation(config, args.budget, results) is not None
@@ -192,7 +193,7 @@ def _imitate(args: argparse.Namespace) -> None:
 def _runs(args: argparse.Namespace) -> None:
     import pandas as pd
 
-    from .runs import catalogue
+    from .pipeline.runs import catalogue
     table = catalogue(args.results)
     if table.empty:
         print(f"no cached runs in {args.results or 'the results folder'}")
@@ -202,10 +203,10 @@ def _runs(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from .evaluate import EVAL_SEED, evaluate
-    from .ppo import policy_fn
-    from .runs import safe_ratio, stored_policy
-    from .storage import read_json
+    from .learn.evaluate import EVAL_SEED, evaluate
+    from .learn.ppo import policy_fn
+    from .pipeline.runs import safe_ratio, stored_policy
+    from .core.storage import read_json
     agent, joints, what = stored_policy(args.folder)
     if args.views and what != "ta":
         raise ValueError(f"--views needs an imitation run's folder; {args.folder} holds an expert")
@@ -219,7 +220,7 @@ def _evaluate(args: argparse.Namespace) -> None:
                  "(zero-action baseline)")
     print(line)
     if args.views:
-        from .separability import EPISODES, imitated_views
+        from .reports.separability import EPISODES, imitated_views
         seen = imitated_views([args.folder])[0]
         print(f"what TA imitates ({EPISODES} held-out episodes; separability from its source expert's states, 0.5: "
               "none): " + ", ".join(f"{name} {value:.3f}" for name, value in seen.items()))
@@ -231,8 +232,8 @@ def _plan(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from .runs import stored_policy
-    from .video import render
+    from .pipeline.runs import stored_policy
+    from .reports.video import render
     _, joints, what = stored_policy(args.folder)
     out = args.out or args.folder / f"{what}.mp4"
     if out.suffix not in (".mp4", ".gif"):
@@ -242,7 +243,7 @@ def _render(args: argparse.Namespace) -> None:
 
 
 def _check_figures(args: argparse.Namespace) -> None:
-    from .check import check_figures
+    from .reports.check import check_figures
     problems = check_figures(args.dir)
     if problems:
         raise ValueError("figures incomplete:\n  " + "\n  ".join(problems))
@@ -282,7 +283,7 @@ def _add_bench_args(p: argparse.ArgumentParser, steps: int | None, repeats: int)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .methods import method_names
+    from .imitation.methods import method_names
     parser = Parser(prog="xdim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
@@ -301,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also measure Stable-Baselines3's PPO in the same run (where it is installed)")
     ppo.set_defaults(func=_bench_ppo)
     ail = bench_sub.add_parser("ail", help="imitation env-steps/s (SA + TA + discriminator) beside plain PPO")
-    ail.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping")
+    ail.add_argument("--method", type=rule(parameters.method, "--method"), default="airl+shaping")
     _add_bench_args(ail, 192_000, 3)
     ail.set_defaults(func=_bench_ail)
     cluster = bench_sub.add_parser("cluster", help="a sweep's env-steps/s on a Dask LocalCluster of 1 and of 2 workers")
@@ -322,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     demos.set_defaults(func=_demos)
 
     im = sub.add_parser("imitate", help="one cross-dimension imitation run (cached under the results folder)")
-    im.add_argument("--method", type=rule(options.method, "--method"), default="airl+shaping",
+    im.add_argument("--method", type=rule(parameters.method, "--method"), default="airl+shaping",
                     help=f"one of: {', '.join(method_names())}")
     im.add_argument("--expert-joints", type=rule(options.joints, "--expert-joints"), default=3)
     im.add_argument("--agent-joints", type=rule(options.joints, "--agent-joints"), default=2)
@@ -388,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run a command: status 0, 2 for a bad input or a damaged/locked run (one line on stderr, nothing written),
     1 for a file that cannot be written, 130 when interrupted (the run resumes from its last checkpoint)."""
     try:
-        from .cache import RunLockedError
+        from .pipeline.cache import RunLockedError
         args = build_parser().parse_args(argv)
     except SystemExit as exit_:  # --help, or a bad flag (its one line already printed)
         return int(exit_.code or 0)

@@ -16,22 +16,22 @@ import dataclasses
 import time
 from pathlib import Path
 
-from . import grids
-from .ail import AILConfig, AILTrainer, source_agent_share
-from .budgets import get_budget, results_dir, seeds_for
-from .envs import BatchedReacherEnv
+from .pipeline import grids
+from .imitation.ail import AILConfig, AILTrainer, source_agent_share
+from .core.budgets import get_budget, results_dir, seeds_for
+from .sim.envs import BatchedReacherEnv
 
 EXPERT_JOINTS = (2, 3, 4, 5, 6)
 """The bodies notebook 00 trains experts for."""
 
 
 def pipeline_configs(budget: str) -> list[AILConfig]:
-    """Every imitation run of notebooks 01–07 at their default parameters, each once."""
+    """Every imitation run of notebooks 01–06 at their default parameters, each once."""
     seeds, beyond = seeds_for(budget, None), seeds_for(budget, None, beyond=True)
     configs = (grids.table1_configs(budget, seeds) + grids.table2_configs(budget, seeds)
                + grids.table3_configs(budget, seeds) + grids.table4_configs(budget, seeds)
                + grids.table4_configs(budget, seeds, 1.0, "gail+common") + grids.attention_configs(budget, seeds)
-               + grids.table5_configs(budget, beyond) + grids.table5_configs(budget, beyond, rows=grids.TABLE6_ROWS))
+               + grids.table5_configs(budget, beyond))
     return list(dict.fromkeys(configs))
 
 
@@ -39,13 +39,13 @@ def measure_rates(steps: int = 12_800) -> dict[str, float]:
     """Env steps per second of one core: an imitation run (both agents' steps) and an expert's PPO."""
     import torch
 
-    from .bench import synthetic_demos
-    from .experts import EXPERT_PPO
-    from .ppo import PPO
+    from .bench import synthetic_sources
+    from .learn.experts import EXPERT_PPO
+    from .learn.ppo import PPO
 
     torch.set_num_threads(1)
-    obs, actions = synthetic_demos(3)
-    trainer = AILTrainer(AILConfig(method="gail+shaping", steps=steps), obs, obs, actions)
+    config = AILConfig(method="gail+shaping", steps=steps)
+    trainer = AILTrainer(config, synthetic_sources(config.source_joints))
     start = time.perf_counter()
     while trainer.steps < steps:
         trainer.iterate()
@@ -101,7 +101,7 @@ def moved_env_steps(results: str | Path | None, since: float) -> tuple[int, int]
     """(env steps, runs) of the expert and imitation runs whose final.json was written at or after ``since``
     (a Unix time): what a pipeline started then trained. A run resumed from an earlier checkpoint counts whole, and
     so does one another process finished in the same store meanwhile."""
-    from .storage import CorruptFileError, read_json
+    from .core.storage import CorruptFileError, read_json
 
     steps = runs = 0
     for final in Path(results_dir(results)).glob("*/*/final.json"):

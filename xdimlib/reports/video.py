@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .envs import EPISODE_STEPS, ReacherEnv, clip_actions
-from .evaluate import EVAL_SEED
-from .ppo import policy_fn
-from .runs import imitation_policies, stored_policy
+from ..core.provenance import __version__
+from ..sim.envs import EPISODE_STEPS, ReacherEnv, clip_actions
+from ..learn.evaluate import EVAL_SEED
+from ..learn.ppo import policy_fn
+from ..pipeline.runs import imitation_policies, stored_policy
 
 FPS = 25
 """Frames per second of the videos (the env steps at 50 per simulated second: half speed)."""
@@ -63,7 +63,7 @@ def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SE
     """Fig. 1 of a finished imitation run: its source expert (top) and its target agent (bottom) on one
     held-out target (env seed ``seed``), frames at ``times``; ``fig1_imitation.png/pdf`` in ``out_dir``
     (``caption``: what generated it)."""
-    from .methods import method_label
+    from ..imitation.methods import method_label
     from .plots import plt, save_figure
 
     expert, ta, config = imitation_policies(run)

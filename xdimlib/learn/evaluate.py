@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv, clip_actions
+from ..sim.envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv, clip_actions
 
 EVAL_SEED = 1_000_000
 """First env seed of the held-out evaluation episodes (100 by default)."""

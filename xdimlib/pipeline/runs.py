@@ -13,16 +13,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from .ail import AILConfig, AILTrainer, Discriminator
-from .budgets import Budget, get_budget, results_dir
+from ..imitation.ail import AILConfig, AILTrainer, Discriminator
+from ..core.budgets import Budget, get_budget, results_dir
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
-from .envs import StateLayout, check_num_joints
-from .evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
-from .experts import (DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, load_expert, make_demos,
+from ..sim.envs import StateLayout, check_num_joints
+from ..learn.evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
+from ..learn.experts import (DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, load_expert, make_demos,
                       train_expert)
-from .ppo import Agent, PPOConfig
-from .runloop import Schedule, train
-from .storage import CorruptFileError, load_checkpoint, read_json, read_metrics
+from ..learn.ppo import Agent, PPOConfig
+from ..learn.runloop import Schedule, train
+from ..core.storage import CorruptFileError, load_checkpoint, read_json, read_metrics
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
 """The evaluation settings every run's score depends on (part of every run's key)."""
@@ -96,38 +96,32 @@ def reference_scores(joints: int, budget: str | Budget, results: str | Path | No
 
 @dataclasses.dataclass(frozen=True)
 class ImitationInputs:
-    """What an imitation run needs besides its config: D_SE and the reference scores of TA's body."""
+    """What an imitation run needs besides its config: the demonstrations it reads and the reference scores of TA's
+    body."""
 
     budget: Budget
     """The budget of the experts these come from (final.json records its name)."""
-    demos: Demos
+    sources: dict[int, Demos]
+    """The demonstrations of SE and of every other body's expert the method reads, by joints
+    (``AILConfig.source_joints``)."""
     refs: dict[str, float]
-    second: Demos | None = None
-    """A second source expert's demonstrations, where the method reads them (``AILConfig.second_expert_joints``)."""
-    others: dict[int, Demos] = dataclasses.field(default_factory=dict)
-    """The other bodies' experts' demonstrations by joints, where the method reads them
-    (``AILConfig.other_expert_joints``)."""
-
-    def sources(self) -> list[Demos]:
-        """Every source expert's demonstrations, in the order of :func:`source_joints`."""
-        return [self.demos, *([self.second] if self.second else []), *self.others.values()]
 
 
-def source_joints(config: AILConfig) -> dict[str, int]:
+def source_keys(config: AILConfig) -> dict[str, int]:
     """The experts whose demonstrations a run reads: final.json's sha256 key of each → its joints."""
-    second = config.second_expert_joints
-    return {"demos_sha256": config.expert_joints, **({"second_demos_sha256": second} if second else {}),
-            **{f"other_demos_sha256_j{j}": j for j in config.other_expert_joints}}
+    extractor, L = config.components.extractor, config.expert_joints
+    second = extractor.second_joints(L)
+    return {"demos_sha256": L, **({"second_demos_sha256": second} if second else {}),
+            **{f"other_demos_sha256_j{j}": j for j in extractor.other_joints(L, config.agent_joints)}}
 
 
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
-    loaded = {key: load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
-              for key, j in source_joints(config).items()}
+    sources = {j: load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
+               for j in config.source_joints}
     refs = reference_scores(config.agent_joints, budget, results, wait, progress)
-    return ImitationInputs(get_budget(budget), loaded["demos_sha256"], refs, loaded.get("second_demos_sha256"),
-                           {j: loaded[f"other_demos_sha256_j{j}"] for j in config.other_expert_joints})
+    return ImitationInputs(get_budget(budget), sources, refs)
 
 
 def _demos_spec(joints: int, budget: str | Budget) -> dict:
@@ -139,11 +133,11 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     """The full identity of an imitation run: its config, its method's constants (where it has any), the experts
     its inputs come from, the evaluation."""
     settings = config.components.settings()
+    extractor, L = config.components.extractor, config.expert_joints
+    second, others = extractor.second_joints(L), extractor.other_joints(L, config.agent_joints)
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
-            "demos": _demos_spec(config.expert_joints, budget),
-            **({"second_demos": _demos_spec(config.second_expert_joints, budget)} if config.second_expert_joints else {}),
-            **({"other_demos": {str(j): _demos_spec(j, budget) for j in config.other_expert_joints}}
-               if config.other_expert_joints else {}),
+            "demos": _demos_spec(L, budget), **({"second_demos": _demos_spec(second, budget)} if second else {}),
+            **({"other_demos": {str(j): _demos_spec(j, budget) for j in others}} if others else {}),
             "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
 
 
@@ -181,8 +175,8 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     (sweeps pass False: the tables they feed mark those ratios and say why, fresh or cached alike)."""
     config.validate()
     directory = imitation_dir(config, inputs.budget, results)
-    refs, demos = inputs.refs, inputs.demos
-    shas = {key: d.meta["sha256"] for key, d in zip(source_joints(config), inputs.sources(), strict=True)}
+    refs = inputs.refs
+    shas = {key: inputs.sources[j].meta["sha256"] for key, j in source_keys(config).items()}
 
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
         scores, artefacts = trainer.finish(directory)
@@ -195,10 +189,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
                  **{f"ref_{k}": v for k, v in refs.items()}, **shas}, artefacts)
 
     def run(directory: Path) -> dict:
-        trainer = AILTrainer(config, demos.obs, demos.next_obs, demos.actions,
-                             *((inputs.second.obs, inputs.second.next_obs) if inputs.second else (None, None)),
-                             {j: d.obs for j, d in inputs.others.items()},
-                             {j: d.next_obs for j, d in inputs.others.items()})
+        trainer = AILTrainer(config, inputs.sources)
         schedule = Schedule(config.steps, max(config.steps // config.curve_points, 1),
                             max(config.steps // config.checkpoints, 1))
         return train(trainer, directory, schedule, lambda d: finish(trainer, d),
@@ -217,7 +208,7 @@ def finished_imitation(config: AILConfig, budget: str | Budget, results: str | P
     """
     try:
         shas = {key: read_json(expert_dir(expert_config(j, 0, budget), results) / f"demos-{DEMO_EPISODES}"
-                               / "demos.json")["sha256"] for key, j in source_joints(config).items()}
+                               / "demos.json")["sha256"] for key, j in source_keys(config).items()}
     except (FileNotFoundError, CorruptFileError, KeyError, TypeError):
         return None
     return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(shas))
@@ -295,7 +286,8 @@ def imitation_discriminator(run: str | Path) -> Discriminator:
     """A finished imitation run's discriminator as it ended, its feature extractor included."""
     run = Path(run)
     config = AILConfig.from_dict(read_json(run / "config.json")["ail"])
-    disc = Discriminator(config, load_demos(source_expert_dir(run) / f"demos-{DEMO_EPISODES}").obs)
+    se = load_demos(source_expert_dir(run) / f"demos-{DEMO_EPISODES}")
+    disc = Discriminator(config, {config.expert_joints: se.obs})
     try:
         disc.load_state_dict(load_checkpoint(run / "final.pt")["trainer"]["disc"])
     except (KeyError, RuntimeError) as err:

@@ -3,22 +3,21 @@ notebooks' parameters and the Python API check their values here, before any wor
 
 A rule takes the value and the name the user typed (``--seed`` on the command line, ``seed`` in a
 notebook) and returns the value, or raises :class:`OptionError`: one line naming the option, the bad
-value and what is allowed. ``python -m xdimlib.options --jobs 4 --budget quick`` checks ``run_all.sh``'s flags.
+value and what is allowed. The notebooks' parameters and ``run_all.sh``'s flags are checked by these rules in
+``pipeline.parameters``, which adds the rule of a method string (the registry's).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .budgets import BUDGETS
-from .envs import check_num_joints
+from ..sim.envs import check_num_joints
 
 MAX_SEED = 2**32 - 1
 """Seeds feed ``numpy.random.SeedSequence`` and torch: 0..2³² − 1."""
@@ -140,57 +139,7 @@ def existing_folder(value: object, name: str) -> Path:
     return path
 
 
-def method(value: object, name: str = "method") -> str:
-    from .methods import parse_method
-    try:
-        return parse_method(value).name  # type: ignore[arg-type]
-    except ValueError as err:
-        raise OptionError(f"{name}: {err}") from None
-
-
 def joints_list(value: object, name: str = "joints") -> tuple[int, ...]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__") or not list(value):  # type: ignore[arg-type]
         raise OptionError(f"{name} must be a non-empty list of joint counts, got {value!r}")
     return tuple(joints(v, f"{name}[{i}]") for i, v in enumerate(value))  # type: ignore[arg-type]
-
-
-NOTEBOOK_RULES = {"budget": budget, "seeds": seeds, "jobs": jobs, "results_dir": writable_folder,
-                  "figures_dir": writable_folder, "action_priors": action_priors, "action_prior": action_prior,
-                  "best_action_prior": action_prior, "best_method": method, "joints": joints_list,
-                  "scheduler": scheduler}
-"""The rule of every notebook parameter (papermill's ``-p NAME VALUE``)."""
-
-
-def notebook_parameters(**values: object) -> dict[str, object]:
-    """Check a notebook's parameters by ``NOTEBOOK_RULES`` (unknown names are refused); the checked values."""
-    unknown = sorted(set(values) - set(NOTEBOOK_RULES))
-    if unknown:
-        raise OptionError(f"unknown notebook parameter(s) {', '.join(unknown)}; known: {', '.join(NOTEBOOK_RULES)}")
-    return {k: NOTEBOOK_RULES[k](v, k) for k, v in values.items()}  # type: ignore[operator]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Check ``run_all.sh``'s pipeline flags: ``--budget``, ``--jobs``, ``--seeds``, ``--scheduler``."""
-    parser = argparse.ArgumentParser(prog="run_all.sh", add_help=False)
-    parser.add_argument("--budget", type=str)
-    parser.add_argument("--jobs", type=str)
-    parser.add_argument("--seeds", type=str)
-    parser.add_argument("--scheduler", type=str)
-    args = parser.parse_args(argv)
-    try:
-        if args.budget is not None:
-            budget(args.budget, "--budget")
-        if args.jobs is not None:
-            jobs(args.jobs, "--jobs")
-        if args.seeds is not None:
-            seeds(args.seeds, "--seeds")
-        if args.scheduler is not None:
-            scheduler(args.scheduler, "--scheduler")
-    except OptionError as err:
-        print(f"run_all.sh: {err}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

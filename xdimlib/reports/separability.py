@@ -17,17 +17,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .ail import Discriminator
-from .cache import move_aside, run_lock
-from .envs import StateLayout
-from .evaluate import Policy, rollout
-from .experts import load_demos, load_expert
-from .methods import Normalizer, PerDimClassifier, mlp
-from .ppo import policy_fn
-from .runs import expert_config, get_demos, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
-from .seeds import torch_threads
-from .shaping import in_layout
-from .storage import CorruptFileError, read_json, write_json
+from ..imitation.ail import Discriminator
+from ..pipeline.cache import move_aside, run_lock
+from ..sim.envs import StateLayout
+from ..learn.evaluate import Policy, rollout
+from ..learn.experts import load_expert
+from ..imitation.methods import Normalizer, mlp
+from ..learn.ppo import policy_fn
+from ..pipeline.runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from ..core.seeds import torch_threads
+from ..core.storage import CorruptFileError, read_json, write_json
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
     "fingertip and target": lambda layout, m: layout.common,
@@ -40,8 +39,6 @@ EPISODES = 200
 """Held-out episodes per policy: the evaluation targets and the next 100 (one half fits, the other tests)."""
 EVERY = 5
 """Every how many steps of an episode a state is kept (consecutive states say much the same)."""
-SHAPED = {"insert_slot": 1, "insert_value": "on-manifold"}
-"""How an expert of fewer joints than L is shaped into its layout: as Table VI's rows shape TA."""
 THREADS = 1
 """torch threads of every measurement here (rollouts and classifiers), whatever the caller's: its result is then the
 same in any process on any machine."""
@@ -163,45 +160,3 @@ def expert_views(expert_joints: int, agent_joints: int, budget: str, results: st
     L, M = (held_out_states(policy_fn(load_expert(get_expert(expert_config(j, 0, budget), results)[0])), j, episodes)
             for j in (expert_joints, agent_joints))
     return views(L, expert_joints, M, agent_joints)
-
-
-@torch_threads(THREADS)
-def experts_share(expert_joints: int, budget: str, results: str | Path | None = None,
-                  second_joints: int | None = None) -> list[dict[str, float | str | None]]:
-    """What the two-expert gates' test of the experts sees, dim by dim: the L-joint expert's demonstrations against
-    the J-joint expert's (``second_joints``; L + 1 unless told) in the L-joint layout, every ``EVERY``-th step: one of
-    more joints at its base (``StateLayout.base_joints``, as the gates read them), one of fewer shaped as Table VI's
-    rows shape TA (``shaping.in_layout`` with ``SHAPED``; as the all-experts gate reads it).
-    Per dim of the L-joint layout: the held-out accuracy of a classifier reading that dim alone
-    (``methods.PerDimClassifier``, the two-expert lean gate's test; 0.5: nothing), and the correlation of the two
-    experts' values at the same step of the same episode (their demonstrations share the targets; None for a dim
-    constant in either). Kept in the L-joint expert's folder (``experts-share-j{J}.json``, with the settings and both
-    demonstrations' sha256) and reused while those hold; a damaged file is moved aside."""
-    J = expert_joints + 1 if second_joints is None else second_joints
-    folders = [get_demos(expert_config(j, 0, budget), results) for j in (expert_joints, J)]
-    demos = [load_demos(f) for f in folders]
-    settings = {"every": EVERY, "steps": STEPS, "threads": THREADS, "demos_sha256": [d.meta["sha256"] for d in demos],
-                **(SHAPED if J < expert_joints else {})}
-    path = folders[0].parent / f"experts-share-j{J}.json"
-    with run_lock(folders[0].parent):
-        try:
-            stored = read_json(path) if path.exists() else None
-            if stored is not None and not (isinstance(stored, dict) and isinstance(stored.get("rows"), list)):
-                raise CorruptFileError(f"{path} does not hold what two experts share")
-        except CorruptFileError as err:
-            move_aside(path, str(err), then="measuring again")
-            stored = None
-        if stored is not None and stored.get("settings") == settings:
-            return stored["rows"]
-        L = StateLayout(expert_joints)
-        a, b = (d.next_obs.swapaxes(0, 1)[EVERY - 1::EVERY] for d in demos)
-        b = in_layout(b, J, expert_joints, **SHAPED)
-        alone = held_out_accuracy(a, b, lambda dim: PerDimClassifier(dim, 64))
-        rows: list[dict[str, float | str | None]] = []
-        for d, name in enumerate(L.names):
-            x, y = a[..., d].ravel(), b[..., d].ravel()
-            constant = min(x.std(), y.std()) < 1e-6
-            rows.append({"dim": name, "separability": float(alone[d]),
-                         "correlation": None if constant else float(np.corrcoef(x, y)[0, 1])})
-        write_json(path, {"settings": settings, "rows": rows})
-    return rows

@@ -6,15 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import grids
+from ..pipeline import grids
 from .tables import read_table_csv
 
 
-def _beyond_rows(rows: tuple) -> int:
-    """The rows of Table V or VI: 3 → 2 with and without the prior, the other pairs with it, three baselines
-    per body."""
-    return (2 * len(grids.table5_rows_on(3, 2, rows))
-            + sum(len(grids.table5_rows_on(L, M, rows)) for L, M in grids.TABLE5_JOINTS[1:])
+def _table5_rows() -> int:
+    """The rows of Table V: 3 → 2 with and without the prior, the other pairs with it, three baselines per body."""
+    return (2 * len(grids.table5_rows_on(3, 2)) + sum(len(grids.table5_rows_on(L, M)) for L, M in grids.TABLE5_JOINTS[1:])
             + 3 * len({m for _, m in grids.TABLE5_JOINTS}))
 
 
@@ -23,15 +21,12 @@ EXPECTED_ROWS = {
     "table2": len(grids.TABLE2_SLOTS) + 3,
     "table3": len(grids.TABLE3_VALUES) + 3,
     "table4": 2 * len(grids.TABLE4_JOINTS) + 3 * len({m for _, m in grids.TABLE4_JOINTS}),  # paper's method + best
-    "table5": _beyond_rows(grids.TABLE5_ROWS),
-    "table6": _beyond_rows(grids.TABLE6_ROWS),
+    "table5": _table5_rows(),
 }
-IMITATED = {"table5_imitated": grids.TABLE5_IMITATED, "table6_imitated": grids.TABLE6_IMITATED}
+IMITATED = {"table5_imitated": grids.TABLE5_IMITATED}
 """The tables of what TA imitates: their rows' (method, negatives)."""
 FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "learning_curves_table4.png",
-           "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png",
-           "ta_3to2.mp4", "learning_curves_table6.png", "gate_table6.png", "gate_table6_experts.png",
-           "gate_table6_agreement.png", "table6_experts_share.csv")
+           "learning_curves_table5.png", "gate_table5.png", "fig1_imitation.png", "ta_3to2.mp4")
 
 
 def check_figures(directory: str | Path) -> list[str]:

@@ -19,14 +19,14 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from . import options
-from .ail import AILConfig
-from .budgets import Budget, get_budget, results_dir
-from .evaluate import baselines
-from .experts import DEMO_EPISODES, ExpertConfig
+from ..core import options
+from ..imitation.ail import AILConfig
+from ..core.budgets import Budget, get_budget, results_dir
+from ..learn.evaluate import baselines
+from ..learn.experts import DEMO_EPISODES, ExpertConfig
 from .runs import (expert_config, expert_dir, finished_imitation, get_demos, get_expert,
-                   imitation_inputs, run_imitation, source_joints)
-from .storage import read_json
+                   imitation_inputs, run_imitation)
+from ..core.storage import read_json
 
 
 def default_jobs() -> int:
@@ -110,7 +110,7 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
     for c in configs:
         c.validate()  # every config is checked before anything trains
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
-    experts = [j for j in sorted({j for c in configs for j in (*source_joints(c).values(), c.agent_joints)})
+    experts = [j for j in sorted({j for c in configs for j in (*c.source_joints, c.agent_joints)})
                if not _demos_ready(expert_config(j, 0, budget), results)]
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
     phases = [[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import platform
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -25,8 +24,8 @@ from pathlib import Path
 import filelock
 import torch
 
-from . import __version__
-from .storage import CorruptFileError, file_sha256, read_json, write_json
+from ..core.provenance import __version__, machine
+from ..core.storage import CorruptFileError, file_sha256, read_json, write_json
 
 RESULTS_SCHEMA = 3
 """Part of every run's key. Bump it in the same commit as any code change that changes the result of
@@ -36,19 +35,6 @@ final.json): every cached run of an older schema is then redone, never reused.""
 Fields = dict[str, type | tuple[type, ...]]
 """Expected final.json fields and their JSON types."""
 NUMBER = (int, float)
-
-
-def machine() -> dict[str, str]:
-    """The machine a run is trained on, which config.json records beside the versions: seeded runs are bit-identical
-    on one machine, not across CPUs, because torch picks its kernels by the CPU's instruction set."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-        cpu = next(line.split(":", 1)[1].strip() for line in lines if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass  # not Linux, or no model name: the architecture stands in
-    return {"cpu": cpu, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
-            "platform": platform.platform()}
 
 
 class RunLockedError(RuntimeError):

@@ -14,13 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, options
-from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints, clip_actions
+from ..core.provenance import __version__
+
+from ..core import options
+from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints, clip_actions
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
-from .seeds import EXPERT_STREAMS, streams
-from .storage import (CorruptFileError, arrays_sha256, file_sha256, load_checkpoint, load_npz, read_json,
+from ..core.seeds import EXPERT_STREAMS, streams
+from ..core.storage import (CorruptFileError, arrays_sha256, file_sha256, load_checkpoint, load_npz, read_json,
                       save_checkpoint, save_npz, write_json)
 
 DEMO_SEED = 3_000_000

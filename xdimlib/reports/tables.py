@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .methods import adversarial, method_label
-from .runs import safe_ratio
+from ..core.provenance import __version__
+from ..imitation.methods import adversarial, method_label
+from ..pipeline.runs import safe_ratio
 
 # Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
 _T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
@@ -258,23 +258,6 @@ def table5_imitated(df: pd.DataFrame, seen: list[dict[str, float]], expert: dict
     lines = [{"row": _table5_label(r), "seed": r["seed"], "r_z": r["ratio_zero"],
               "final distance": r["ta_final_distance"], **{v: r[v] for v in views}} for r in records]
     return pd.DataFrame([first, *lines])
-
-
-def experts_share(shared: dict[tuple[int, int], list[dict]]) -> pd.DataFrame:
-    """What two experts of different bodies share per dim (``separability.experts_share``, by the two experts' joints
-    (L, J)): a row per dim name, for each pair the accuracy of the per-dim classifier telling the L-joint expert from
-    the J-joint one by that dim alone and the two experts' correlation at the same step of the same episode; '—'
-    where L has no such dim or it is constant."""
-    by = {pair: {r["dim"]: r for r in rows} for pair, rows in shared.items()}
-    lines = []
-    for name in max(by.values(), key=len):  # the most joints' layout names every dim of the others
-        line: dict[str, object] = {"dim": name}
-        for (L, J), rows in by.items():
-            r = rows.get(name)
-            line[f"{L} vs {J}: alone"] = "—" if r is None else r["separability"]
-            line[f"{L} vs {J}: r"] = "—" if r is None or r["correlation"] is None else r["correlation"]
-        lines.append(line)
-    return pd.DataFrame(lines)
 
 
 def table5_paper(row: dict) -> tuple[float | None, float | None]:

@@ -17,49 +17,35 @@ under GAIL and r_φ(z_{t+1}) under AIRL. An optional action prior adds −c·Σa
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from . import options
-from .envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
-from .evaluate import SELECT_SEED, evaluate
-from .methods import ALIGNERS, EXTRACTORS, AgentName, Method, parse_method
-from .ppo import PPO, PPOConfig, Rollout, policy_fn
-from .seeds import IMITATION_STREAMS, streams, torch_seeded
-from .shaping import SlotSpec, ValueSpec, check_value, in_layout, resolve_slots
-from .storage import save_checkpoint
+from ..core import options
+from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from ..learn.evaluate import SELECT_SEED, evaluate
+from .methods import ALIGNERS, EXTRACTORS, AgentName, Context, DiscConfig, Method, parse_method
+from ..learn.ppo import PPO, PPOConfig, Rollout, policy_fn
+from ..core.seeds import IMITATION_STREAMS, streams, torch_seeded
+from ..sim.shaping import SlotSpec, ValueSpec, check_value, resolve_slots
+from ..core.storage import save_checkpoint
 
 NEGATIVES = ("sa", "ta", "sa+ta")
 """Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond
 the paper: D then scores the states TA reaches, not an extrapolation from SA's), or both."""
 
 
-@dataclasses.dataclass(frozen=True)
-class DiscConfig:
-    """Discriminator, reward and feature-extractor settings (the paper's sizes where it gives them)."""
+class Demonstrations(Protocol):
+    """An expert's demonstrations as the trainer reads them (``experts.Demos`` is one): arrays (episodes, steps, ...)."""
 
-    hidden: int = 32
-    """Width of f_η, r_φ, V_ψ, the GAIL head and the domain classifier: two FC layers, ReLU (paper)."""
-    learning_rate: float = 3e-4
-    """Adam step size of all discriminator-side networks."""
-    steps: int = 4
-    """Discriminator minibatch steps per iteration."""
-    batch_size: int = 800
-    """SE samples and samples of each negative agent per discriminator step."""
-    dann_weight: float = 1.0
-    """λ of eq. (9) (paper: 1)."""
-    mmd_weight: float = 1.0
-    """Weight of the MMD penalty between SA and TA features."""
-    mmd_width: float = 1.0
-    """Gaussian kernel width of MMD (paper: 1)."""
-    ae_steps: int = 4
-    """Autoencoder minibatch steps per iteration (the ae extractor)."""
-    cca_reg: float = 1e-3
-    """Ridge added to the covariances before CCA."""
+    obs: np.ndarray
+    next_obs: np.ndarray
+    actions: np.ndarray
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,19 +86,15 @@ class AILConfig:
         return parse_method(self.method)
 
     @property
-    def second_expert_joints(self) -> int | None:
-        """The joints of the second source expert whose demonstrations the extractor reads, or None."""
-        return self.components.extractor.second_joints(self.expert_joints)
-
-    def in_expert_layout(self, obs: np.ndarray, joints: int) -> np.ndarray:
-        """A ``joints``-joint expert's states (..., 3J + 6) in SE's L-joint layout (``shaping.in_layout``): at its
-        base where it has more joints, shaped by the run's ``insert_slot`` and ``insert_value`` where it has fewer."""
-        return in_layout(obs, joints, self.expert_joints, self.insert_slot, self.insert_value)
+    def context(self) -> Context:
+        """What the run tells its method's components."""
+        return Context(self.expert_joints, self.agent_joints, self.insert_slot, self.insert_value, self.attention,
+                       self.seed, self.ppo.gamma, self.disc)
 
     @property
-    def other_expert_joints(self) -> tuple[int, ...]:
-        """The joints of the other bodies' experts whose demonstrations the extractor reads beside the second's."""
-        return self.components.extractor.other_joints(self.expert_joints, self.agent_joints)
+    def source_joints(self) -> tuple[int, ...]:
+        """The bodies whose experts' demonstrations the run reads: SE's first, then any the extractor reads too."""
+        return self.components.extractor.source_joints(self.expert_joints, self.agent_joints)
 
     def validate(self) -> None:
         """Fail before any training, naming the field."""
@@ -122,7 +104,7 @@ class AILConfig:
         if M > L:
             raise ValueError(f"agent_joints={M} must not exceed expert_joints={L}")
         resolve_slots(self.insert_slot, L, M)
-        method.extractor.check(self)
+        method.extractor.check(self.context, self.negatives, method.head, method.aligner)
         check_value(self.insert_value)
         if self.negatives not in NEGATIVES:
             raise ValueError(f"negatives must be one of {', '.join(NEGATIVES)}, got {self.negatives!r}")
@@ -164,11 +146,11 @@ def trains_source_agent(config: AILConfig) -> bool:
 
 
 def source_agent_share(config: AILConfig) -> float:
-    """SA's env steps over a run as a share of TA's: 0 where no term needs SA, the extractor's ``SETTLE_AT`` where
+    """SA's env steps over a run as a share of TA's: 0 where no term needs SA, the extractor's ``settle_at`` where
     it settles (SA stops there), else 1."""
     if not trains_source_agent(config):
         return 0.0
-    settle_at = config.components.extractor.SETTLE_AT
+    settle_at = config.components.extractor.settle_at
     return 1.0 if settle_at is None else settle_at
 
 
@@ -176,16 +158,15 @@ class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""
 
-    def __init__(self, config: AILConfig, demos_obs: np.ndarray, second_obs: np.ndarray | None = None,
-                 others_obs: dict[int, np.ndarray] | None = None):
+    def __init__(self, config: AILConfig, sources: Mapping[int, np.ndarray]):
+        """``sources``: each body's expert's demonstration states by joints, SE's and any other the extractor reads
+        (SE's alone for a finished run's D, whose state holds what the others gave)."""
         super().__init__()
-        method = config.components
+        method, context = config.components, config.context
         self.config = config
-        second = {"second_obs": second_obs} if config.second_expert_joints else {}
-        others = {"others_obs": others_obs} if config.other_expert_joints else {}
-        self.extractor = method.extractor(config, demos_obs, **second, **others)
-        self.head = method.head(self.extractor.out_dim, config)
-        self.aligner = method.aligner(self.extractor.out_dim, config) if method.aligner else None
+        self.extractor = method.extractor(context, sources)
+        self.head = method.head(self.extractor.out_dim, context)
+        self.aligner = method.aligner(self.extractor.out_dim, context) if method.aligner else None
         params = self.extractor.discriminator_parameters() + [
             p for m in (self.head, self.aligner) if m is not None for p in m.parameters()]
         self.optimizer = torch.optim.Adam(params, lr=config.disc.learning_rate) if params else None
@@ -236,7 +217,7 @@ class AILTrainer:
 
     SA is trained only where a term of the method needs it: as the discriminator's negatives, for an
     aligner (SA's features against TA's) or for an extractor fitted on SA/TA pairs; otherwise no SA
-    env steps are taken; an extractor that settles (``SETTLE_AT``) stops SA there, and TA alone is then the
+    env steps are taken; an extractor that settles (``settle_at``) stops SA there, and TA alone is then the
     negatives. A head that is not adversarial (GWIL) has no discriminator update: it rewards TA's whole
     episodes (one per env and rollout) against the demonstrations. It is a trainer of the run loop
     (``runloop.train``): ``steps`` is TA's env steps (the schedule's clock), ``env_steps`` all agents'.
@@ -244,32 +225,22 @@ class AILTrainer:
 
     eval_columns = ("ta_eval_return", "ta_eval_final_distance")
 
-    def __init__(self, config: AILConfig, demos_obs: np.ndarray, demos_next: np.ndarray, demos_actions: np.ndarray,
-                 second_obs: np.ndarray | None = None, second_next: np.ndarray | None = None,
-                 others_obs: dict[int, np.ndarray] | None = None, others_next: dict[int, np.ndarray] | None = None):
+    def __init__(self, config: AILConfig, sources: Mapping[int, Demonstrations]):
+        """``sources``: the demonstrations of SE (``config.expert_joints``) and of every other body's expert the method
+        reads (``config.source_joints``), by joints."""
         config.validate()
         self.config = config
         method = config.components
         L, M, K = config.expert_joints, config.agent_joints, config.ppo.num_envs
-        if demos_obs.shape[-1] != StateLayout(L).dim:
-            raise ValueError(f"demos have width {demos_obs.shape[-1]}, expected {StateLayout(L).dim} for "
-                             f"expert_joints={L}")
-        J = config.second_expert_joints
-        if second_obs is None and J is not None:
-            raise ValueError(f"{config.method} needs the demonstrations of a second expert ({J} joints)")
-        if second_obs is not None and J is None:
-            raise ValueError(f"{config.method} reads no second expert's demonstrations")
-        if second_obs is not None and second_obs.shape[-1] != StateLayout(J).dim:
-            raise ValueError(f"the second expert's demos have width {second_obs.shape[-1]}, expected "
-                             f"{StateLayout(J).dim} for {J} joints")
-        others = {} if others_obs is None else others_obs
-        if sorted(others) != sorted(config.other_expert_joints):
-            raise ValueError(f"{config.method} reads the demonstrations of the experts of "
-                             f"{list(config.other_expert_joints) or 'no other'} joints, given {sorted(others)}")
-        for j, obs in others.items():
-            if obs.shape[-1] != StateLayout(j).dim:
-                raise ValueError(f"the {j}-joint expert's demos have width {obs.shape[-1]}, expected "
-                                 f"{StateLayout(j).dim}")
+        wanted = config.source_joints
+        if sorted(sources) != sorted(wanted):
+            raise ValueError(f"{config.method} reads the demonstrations of the experts of {', '.join(map(str, wanted))} "
+                             f"joints, given those of {', '.join(map(str, sorted(sources))) or 'none'}")
+        for j, d in sources.items():
+            if d.obs.shape[-1] != StateLayout(j).dim or d.next_obs.shape != d.obs.shape:
+                raise ValueError(f"the {j}-joint expert's demos have states of width {d.obs.shape[-1]} and next "
+                                 f"states shaped {d.next_obs.shape}, expected width {StateLayout(j).dim} and "
+                                 f"{d.obs.shape}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
@@ -280,20 +251,16 @@ class AILTrainer:
         self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, seeds["sa"], config.steps,
                       env_seed=seeds["envs"]) if needs_sa else None
         self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
-        self.se_obs, self.se_next = _flat(demos_obs).float(), _flat(demos_next).float()
-        self.se_actions = _flat(demos_actions).float()
-        self.se_shape = demos_obs.shape[:2]  # (episodes, steps)
-        positives = ([("second_next", J, second_obs, second_next)] if method.extractor.second_positive else []) + (
-            [("others_next", j, obs, (others_next or {}).get(j)) for j, obs in others.items()]
-            if method.extractor.others_positive else [])
-        for arg, j, obs, nxt in positives:  # other experts' transitions, in SE's layout, join SE's as positives
-            if nxt is None or nxt.shape != obs.shape:
-                raise ValueError(f"{config.method} takes the {j}-joint expert's transitions as positives: give its "
-                                 f"next states as {arg}, shaped as its states {obs.shape}")
-            self.se_obs = torch.cat([self.se_obs, _flat(config.in_expert_layout(obs, j)).float()])
-            self.se_next = torch.cat([self.se_next, _flat(config.in_expert_layout(nxt, j)).float()])
+        se = sources[L]
+        self.se_obs, self.se_next = _flat(se.obs).float(), _flat(se.next_obs).float()
+        self.se_actions = _flat(se.actions).float()
+        self.se_shape = se.obs.shape[:2]  # (episodes, steps)
+        context = config.context
+        for j in method.extractor.positive_joints(L, M):  # other experts' transitions, in SE's layout, join SE's
+            self.se_obs = torch.cat([self.se_obs, _flat(context.in_expert_layout(sources[j].obs, j)).float()])
+            self.se_next = torch.cat([self.se_next, _flat(context.in_expert_layout(sources[j].next_obs, j)).float()])
         with torch_seeded(seeds["discriminator"]):
-            self.disc = Discriminator(config, demos_obs.reshape(-1, demos_obs.shape[-1]), second_obs, others)
+            self.disc = Discriminator(config, {j: d.obs for j, d in sources.items()})
         self.generator = torch.Generator().manual_seed(seeds["minibatches"])
         self.iteration = 0
 
@@ -307,9 +274,9 @@ class AILTrainer:
 
     @property
     def settled(self) -> bool:
-        """Whether the extractor has settled (``FeatureExtractor.SETTLE_AT``): SA then stays still and TA alone is
+        """Whether the extractor has settled (``FeatureExtractor.settle_at``): SA then stays still and TA alone is
         the negatives."""
-        settle_at = self.disc.extractor.SETTLE_AT
+        settle_at = self.disc.extractor.settle_at
         return settle_at is not None and self.steps >= settle_at * self.config.steps
 
     def _update_discriminator(self, sa: Transitions | None, ta: Transitions) -> dict[str, float]:

@@ -23,7 +23,7 @@ from typing import Protocol
 
 from tqdm.auto import tqdm
 
-from .storage import CorruptFileError, MetricsCSV, file_sha256, load_checkpoint, save_checkpoint, write_json
+from ..core.storage import CorruptFileError, MetricsCSV, file_sha256, load_checkpoint, save_checkpoint, write_json
 
 
 class Trainer(Protocol):

@@ -1,0 +1,82 @@
+"""The experiment grids: the configs of the paper's Tables I–IV and Fig. 4, and of Table V (beyond the paper),
+at a budget."""
+
+from __future__ import annotations
+
+from ..imitation.ail import AILConfig
+from ..core.budgets import get_budget
+from ..imitation.methods import parse_method
+
+TABLE1_METHODS = ("gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",
+                  "gail+shaping+mmd", "airl+shaping+dann", "airl+shaping+mmd", "gail+common", "airl+common")
+"""Table I's nine methods in the paper's order (the AE row uses AIRL), then the beyond-the-paper ``common`` rows."""
+TABLE2_SLOTS = (1, 2, 3, "random")
+TABLE3_VALUES = (0.0, "fixed-random", "random")
+TABLE4_JOINTS = ((3, 2), (4, 2), (4, 3), (5, 2), (5, 4))
+
+
+def imitation_config(budget: str, method: str = "airl+shaping", seed: int = 0, **fields) -> AILConfig:
+    """An AILConfig with the budget's steps for its algorithm; ``fields`` override them and the rest."""
+    b = get_budget(budget)
+    steps = b.airl_steps if parse_method(method).head.name == "airl" else b.gail_steps
+    return AILConfig(**{"method": method, "seed": seed, "steps": steps, **fields})
+
+
+def table1_configs(budget: str, seeds: int, action_priors: tuple[float, ...] = (0.0, 1.0)) -> list[AILConfig]:
+    return [imitation_config(budget, m, s, action_prior=c)
+            for c in action_priors for m in TABLE1_METHODS for s in range(seeds)]
+
+
+def table2_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, insert_slot=slot, action_prior=action_prior)
+            for slot in TABLE2_SLOTS for s in range(seeds)]
+
+
+def table3_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, insert_value=v, action_prior=action_prior)
+            for v in TABLE3_VALUES for s in range(seeds)]
+
+
+def table4_configs(budget: str, seeds: int, action_prior: float = 0.0, method: str = "airl+shaping") -> list[AILConfig]:
+    """Table IV's joint pairs for ``method`` (the paper's is AIRL+StateShaping)."""
+    return [imitation_config(budget, method, s, expert_joints=L, agent_joints=M, action_prior=action_prior)
+            for L, M in TABLE4_JOINTS for s in range(seeds)]
+
+
+def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> list[AILConfig]:
+    return [imitation_config(budget, "airl+shaping", s, attention=True, action_prior=action_prior)
+            for s in range(seeds)]
+
+
+TABLE5_ROWS = (
+    ("gail+shaping+mmd", {}, True),
+    ("gail+common", {"negatives": "ta"}, True),
+    ("gail+common", {"negatives": "sa+ta"}, False),
+    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}, False),
+    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}, False),
+    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
+    ("gwil+raw", {}, True),
+)
+"""Table V (beyond the paper), as (method, settings, on every pair): the paper's best method by its own Table I
+(GAIL+StateShaping+MMD, 89.1 %), with the action prior as every row, then TA as the discriminator's
+negatives, told the common dims (``common``) or not told the layout (on-manifold shaping, alone, with DANN
+between SA and TA, and with the learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the
+selection targets of 3 → 2), and
+Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's
+best, the best told the common dims, the learned gate and GWIL on every Table IV pair too."""
+TABLE5_IMITATED = (("gail+shaping+mmd", "sa"), ("gail+common", "ta"), ("gail+gate", "sa+ta"))
+"""The (method, negatives) of Table V whose 3 → 2 runs the table of what TA imitates reads: the paper's best, the best
+told the common dims, and the learned gate."""
+TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
+def table5_rows_on(L: int, M: int) -> list[tuple[str, dict]]:
+    """Table V's rows on an L → M pair: (method, settings)."""
+    return [(m, f) for m, f, every_pair in TABLE5_ROWS if every_pair or (L, M) == (3, 2)]
+
+
+def table5_configs(budget: str, seeds: int, action_prior: float = 1.0,
+                   without_prior: tuple = ((3, 2),)) -> list[AILConfig]:
+    """Table V's rows on every pair with the action prior, and on ``without_prior`` pairs without it; the same
+    hyperparameters (the defaults of every table) for every row."""
+    cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
+    return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
+            for L, M, c in cells for m, fields in table5_rows_on(L, M) for s in range(seeds)]
