@@ -25,7 +25,7 @@ TINY_BUDGET = "tiny"
 
 def register_tiny_budget() -> None:
     """A budget of 6400-step experts and 800-step imitation runs (also called in test subprocesses)."""
-    from xdimlib import budgets
+    from xdimlib.core import budgets
     budgets.BUDGETS[TINY_BUDGET] = budgets.Budget(TINY_BUDGET, {n: 6400 for n in range(2, 7)}, 800, 800, 1, 1)
 
 
@@ -34,7 +34,8 @@ def tiny_results(tmp_path_factory):
     """A results folder holding the tiny budget's 2- and 3-joint experts and demos, trained once per test session.
 
     Tests that change what is in it work on a copy (``tiny_copy``)."""
-    from xdimlib import budgets, runs
+    from xdimlib.core import budgets
+    from xdimlib.pipeline import runs
     register_tiny_budget()
     results = tmp_path_factory.mktemp("results")
     for joints in (2, 3):

@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 
 from conftest import TINY_BUDGET, kill_at_call
-from xdimlib import cli, options, storage
-from xdimlib.ail import AILConfig, AILTrainer
-from xdimlib.experts import ExpertConfig
+from xdimlib import cli
+from xdimlib.core import options, storage
+from xdimlib.imitation.ail import AILConfig, AILTrainer
+from xdimlib.learn.experts import ExpertConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 FILE = "{file}"  # a plain file (the tests put one in place of this marker)
@@ -206,7 +207,7 @@ def test_a_full_disk_is_named_and_the_run_resumes_to_the_same_result(tiny_copy, 
                                                                       target, name, what):
     """ENOSPC on the 2nd write of a metrics row or a checkpoint (a write wrapper): one line naming the file
     and the cause, status 1, and a rerun that ends where an uninterrupted run does."""
-    import xdimlib.runloop as runloop
+    import xdimlib.learn.runloop as runloop
     real, calls = getattr(target, name), {"n": 0}
 
     def full(*args, **kwargs):

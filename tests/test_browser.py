@@ -27,7 +27,7 @@ from pathlib import Path
 
 import pytest
 
-from xdimlib.check import EXPECTED_ROWS
+from xdimlib.reports.check import EXPECTED_ROWS
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOK = "01_table1_methods.ipynb"

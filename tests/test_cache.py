@@ -13,12 +13,12 @@ import pytest
 import torch
 from conftest import TINY_BUDGET, kill_at_call
 
-from xdimlib import cache, runs
-from xdimlib.ail import AILConfig, AILTrainer
-from xdimlib.cache import RunLockedError, run_lock
-from xdimlib.experts import ExpertConfig
-from xdimlib.ppo import PPOConfig
-from xdimlib.storage import CorruptFileError, MetricsCSV, read_metrics
+from xdimlib.pipeline import cache, runs
+from xdimlib.imitation.ail import AILConfig, AILTrainer
+from xdimlib.pipeline.cache import RunLockedError, run_lock
+from xdimlib.learn.experts import ExpertConfig
+from xdimlib.learn.ppo import PPOConfig
+from xdimlib.core.storage import CorruptFileError, MetricsCSV, read_metrics
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 CONFIG = AILConfig(method="gail+shaping", steps=800, ppo=SMALL_PPO, curve_episodes=4)
@@ -205,8 +205,8 @@ import json, sys
 sys.path.insert(0, {tests!r})
 from conftest import register_tiny_budget
 register_tiny_budget()
-from xdimlib import runs
-from xdimlib.ail import AILConfig
+from xdimlib.pipeline import runs
+from xdimlib.imitation.ail import AILConfig
 config = AILConfig.from_dict(json.loads({config!r}))
 final = runs.run_imitation(config, runs.imitation_inputs(config, "tiny", {results!r}, progress=False), {results!r},
                            progress=False)

@@ -7,10 +7,10 @@ import pytest
 
 from conftest import TINY_BUDGET
 
-from xdimlib import runs
-from xdimlib.cache import run_lock
+from xdimlib.pipeline import runs
+from xdimlib.pipeline.cache import run_lock
 from xdimlib.cli import build_parser, main
-from xdimlib.grids import imitation_config
+from xdimlib.pipeline.grids import imitation_config
 
 
 @pytest.mark.slow
@@ -52,8 +52,8 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
 def test_train_expert_with_the_imitation_learner_is_its_own_run_scored_against_the_budget_expert(tiny_copy, capsys):
     """``--learner imitation`` trains the imitation runs' PPO settings on the true reward under its own key (the
     budget's expert untouched) and scores it as an imitation run is, against the budget's expert of the body."""
-    from xdimlib.experts import LEARNERS
-    from xdimlib.storage import read_json
+    from xdimlib.learn.experts import LEARNERS
+    from xdimlib.core.storage import read_json
     assert main(["train-expert", "--joints", "2", "--budget", TINY_BUDGET, "--steps", "3200", "--learner",
                  "imitation", "--results", str(tiny_copy)]) == 0
     out = capsys.readouterr().out
@@ -97,7 +97,7 @@ def test_runs_lists_the_cache_and_evaluate_rescores_a_run(tiny_copy, capsys):
 def test_tensorboard_logs_every_metrics_row_when_asked(tiny_copy, tmp_path, monkeypatch):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from xdimlib.storage import read_metrics
+    from xdimlib.core.storage import read_metrics
     monkeypatch.setenv("XDIM_TENSORBOARD", str(tmp_path / "tb"))
     argv = ["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--steps", "9600", "--out", str(tiny_copy)]
     assert main(argv) == 0

@@ -8,8 +8,9 @@ import pytest
 
 from conftest import TINY_BUDGET
 from test_runs import small
-from xdimlib import budgets, options, runs, sweeps
-from xdimlib.storage import read_metrics
+from xdimlib.core import budgets, options
+from xdimlib.pipeline import runs, sweeps
+from xdimlib.core.storage import read_metrics
 
 pytestmark = pytest.mark.slow
 

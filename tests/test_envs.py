@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import xdimlib  # noqa: F401  (registers xdimlib/Reacher-v0)
-from xdimlib.envs import (
+from xdimlib.sim.envs import (
     EPISODE_STEPS,
     BatchedReacherEnv,
     ReacherEnv,

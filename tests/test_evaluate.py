@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from xdimlib.evaluate import baselines, evaluate, imitation_ratio, random_policy, zero_policy
+from xdimlib.learn.evaluate import baselines, evaluate, imitation_ratio, random_policy, zero_policy
 
 
 def test_imitation_ratio_eq15():

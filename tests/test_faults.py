@@ -23,7 +23,7 @@ import pytest
 import torch
 
 from conftest import TINY_BUDGET
-from xdimlib.storage import load_checkpoint, read_json
+from xdimlib.core.storage import load_checkpoint, read_json
 
 pytestmark = pytest.mark.slow
 
@@ -58,7 +58,7 @@ import sys
 from pathlib import Path
 
 from conftest import register_tiny_budget
-from xdimlib import storage
+from xdimlib.core import storage
 from xdimlib.cli import main
 
 register_tiny_budget()

@@ -2,8 +2,10 @@
 
 import pytest
 
-from xdimlib import grids, methods
-from xdimlib.ail import source_agent_share, trains_source_agent
+from xdimlib.imitation import methods
+
+from xdimlib.pipeline import grids
+from xdimlib.imitation.ail import source_agent_share, trains_source_agent
 from xdimlib.plan import pipeline_configs, plan
 
 
@@ -33,7 +35,7 @@ def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_c
     import time
 
     from xdimlib.plan import efficiency, main, moved_env_steps
-    from xdimlib.storage import read_json
+    from xdimlib.core.storage import read_json
 
     finals = sorted(tiny_copy.glob("experts/*/final.json"))
     assert len(finals) == 2

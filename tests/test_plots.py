@@ -5,7 +5,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from xdimlib import plots
+from xdimlib.reports import plots
 
 
 def test_curve_label_names_method_and_joint_pair():

@@ -9,11 +9,15 @@ import pytest
 import torch
 from conftest import TINY_BUDGET, kill_at_call
 
-from xdimlib import methods, runs, sweeps, tables
-from xdimlib.ail import AILConfig, AILTrainer
-from xdimlib.grids import TABLE1_METHODS
-from xdimlib.ppo import PPOConfig
-from xdimlib.storage import load_checkpoint, read_json, read_metrics
+from xdimlib.imitation import methods
+
+from xdimlib.pipeline import runs, sweeps
+
+from xdimlib.reports import tables
+from xdimlib.imitation.ail import AILConfig, AILTrainer
+from xdimlib.pipeline.grids import TABLE1_METHODS
+from xdimlib.learn.ppo import PPOConfig
+from xdimlib.core.storage import load_checkpoint, read_json, read_metrics
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 

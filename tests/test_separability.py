@@ -5,14 +5,16 @@ import pytest
 import torch
 from conftest import TINY_BUDGET
 
-from xdimlib import runs, separability, tables
-from xdimlib.ail import AILConfig, Discriminator
-from xdimlib.envs import StateLayout
-from xdimlib.evaluate import evaluate, rollout, zero_policy
-from xdimlib.methods import PerDimClassifier
-from xdimlib.ppo import PPOConfig, policy_fn
-from xdimlib.shaping import StateShaper
-from xdimlib.storage import read_json
+from xdimlib.pipeline import runs
+
+from xdimlib.reports import separability, tables
+from xdimlib.imitation.ail import AILConfig, Discriminator
+from xdimlib.sim.envs import StateLayout
+from xdimlib.learn.evaluate import evaluate, rollout, zero_policy
+from xdimlib.imitation.methods import PerDimClassifier
+from xdimlib.learn.ppo import PPOConfig, policy_fn
+from xdimlib.sim.shaping import StateShaper
+from xdimlib.core.storage import read_json
 
 
 def test_rollout_states_end_at_the_scored_final_distance():

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from xdimlib.envs import ReacherEnv, StateLayout
-from xdimlib.shaping import StateShaper, resolve_slots, shape_state
+from xdimlib.sim.envs import ReacherEnv, StateLayout
+from xdimlib.sim.shaping import StateShaper, resolve_slots, shape_state
 
 
 def _two_joint_state():

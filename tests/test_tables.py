@@ -4,7 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from xdimlib import grids, tables
+from xdimlib.pipeline import grids
+
+from xdimlib.reports import tables
 
 REFS = {"expert": -4.0, "random": -44.0, "zero": -12.0, "expert_final_distance": 0.03,
         "random_final_distance": 0.17, "zero_final_distance": 0.24}
@@ -106,7 +108,7 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
 @pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED),
                                         ("table6_imitated", grids.TABLE6_IMITATED)])
 def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
-    from xdimlib.check import check_figures
+    from xdimlib.reports.check import check_figures
 
     def problems() -> list[str]:
         return [p for p in check_figures(tmp_path) if name in p]
@@ -124,7 +126,7 @@ def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
 
 
 def test_check_figures_wants_table_vi_with_a_row_per_cell(tmp_path):
-    from xdimlib.check import EXPECTED_ROWS, check_figures
+    from xdimlib.reports.check import EXPECTED_ROWS, check_figures
 
     # the set gate and the eight two-expert gates each on 3 → 2 (with and without the prior) and the four other
     # pairs, the match gate and first-joints on 3 → 2 twice each, three baselines for each of the agent bodies 2, 3, 4

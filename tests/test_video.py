@@ -7,8 +7,10 @@ import pytest
 
 from conftest import TINY_BUDGET
 from test_envs import _can_render
-from xdimlib import cli, runs, video
-from xdimlib.grids import imitation_config
+from xdimlib import cli
+from xdimlib.pipeline import runs
+from xdimlib.reports import video
+from xdimlib.pipeline.grids import imitation_config
 
 pytestmark = pytest.mark.slow
 

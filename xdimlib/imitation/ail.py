@@ -237,10 +237,12 @@ class AILTrainer:
             raise ValueError(f"{config.method} reads the demonstrations of the experts of {', '.join(map(str, wanted))} "
                              f"joints, given those of {', '.join(map(str, sorted(sources))) or 'none'}")
         for j, d in sources.items():
-            if d.obs.shape[-1] != StateLayout(j).dim or d.next_obs.shape != d.obs.shape:
-                raise ValueError(f"the {j}-joint expert's demos have states of width {d.obs.shape[-1]} and next "
-                                 f"states shaped {d.next_obs.shape}, expected width {StateLayout(j).dim} and "
-                                 f"{d.obs.shape}")
+            if d.obs.shape[-1] != StateLayout(j).dim:
+                raise ValueError(f"the {j}-joint expert's demos have states of width {d.obs.shape[-1]}, expected "
+                                 f"{StateLayout(j).dim}")
+            if d.next_obs.shape != d.obs.shape:
+                raise ValueError(f"the {j}-joint expert's demos have next states shaped {d.next_obs.shape}, its "
+                                 f"states {d.obs.shape}")
         self.negatives: tuple[AgentName, ...] = tuple(config.negatives.split("+"))  # type: ignore[assignment]
         needs_sa = trains_source_agent(config)
         # AIRL's D = exp f / (exp f + π(a|s)) needs the negatives' policy on SE's actions: only π_SA can
