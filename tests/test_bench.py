@@ -1,17 +1,30 @@
-"""The benchmarks run and report every rate they promise (their timings are not asserted)."""
+"""The benchmarks run and report every rate they promise, and print the ratios of the rates they measured (their
+timings are not asserted)."""
+
+import re
 
 import pytest
 
 from xdimlib.bench import bench_ail, bench_envs, bench_ppo, print_ail, print_envs, print_ppo
 
 
-def test_bench_envs_reports_all_five_rates(capsys):
+def printed(out: str, label: str) -> float:
+    """The number a benchmark printed after ``label``."""
+    return float(re.search(re.escape(label) + r":\s+([0-9.]+)", out).group(1))
+
+
+def test_bench_envs_prints_the_ratios_of_the_rates_it_measured(capsys):
     rates = bench_envs(num_envs=4, num_joints=2, steps=50, repeats=1)
-    assert len(rates) == 6 and all(r > 0 for r in rates.values())
+    assert set(rates) == {"raw mj_step (1 core)", "gymnasium Reacher-v5", "xdimlib Reacher-v0",
+                          "gymnasium Reacher-v5 SyncVectorEnv(4)", "xdimlib BatchedReacherEnv(4)",
+                          "xdimlib BatchedReacherEnv(4, 2 threads)"}
     print_envs(rates, 4)
-    out = capsys.readouterr().out
-    assert "ratio batched / gymnasium SyncVectorEnv" in out and "ratio batched / raw mj_step" in out
-    assert "ratio single / gymnasium Reacher-v5" in out
+    out, ours = capsys.readouterr().out, rates["xdimlib BatchedReacherEnv(4)"]
+    assert printed(out, "ratio batched / raw mj_step") == round(ours / rates["raw mj_step (1 core)"], 2)
+    assert printed(out, "ratio batched / gymnasium SyncVectorEnv") == round(
+        ours / rates["gymnasium Reacher-v5 SyncVectorEnv(4)"], 2)
+    assert printed(out, "ratio single / gymnasium Reacher-v5") == round(
+        rates["xdimlib Reacher-v0"] / rates["gymnasium Reacher-v5"], 2)
 
 
 @pytest.mark.slow
@@ -33,7 +46,8 @@ def test_bench_cluster_times_one_and_two_workers(capsys):
     from xdimlib.bench import bench_cluster, print_cluster
 
     rates = bench_cluster(tasks=2, steps=3200, repeats=1)
-    assert set(rates) == {1, 2} and all(r > 0 for r in rates.values())
+    assert set(rates) == {1, 2}
     print_cluster(rates)
     out = capsys.readouterr().out
-    assert "LocalCluster, 2 workers" in out and "ratio 2 workers / 1 worker" in out
+    assert "LocalCluster, 2 workers" in out
+    assert printed(out, "ratio 2 workers / 1 worker") == round(rates[2] / rates[1], 2)

@@ -1,5 +1,6 @@
 import ast
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -15,8 +16,19 @@ EXECUTED = ROOT / "figures" / "quick" / "notebooks"  # where ./run_all.sh --quic
 WARNING = re.compile(r"\b\w*Warning\b:")  # how Python's warnings print: "<file>:<line>: UserWarning: <text>"
 
 
-def test_the_seven_notebooks_exist_in_order():
-    assert [p.stem.split("_")[0] for p in NOTEBOOKS] == ["00", "01", "02", "03", "04", "05", "06", "07"]
+def missing(reason: str) -> None:
+    """A pipeline output that is not there: a failure in CI (which runs the quick pipeline first), a skip elsewhere,
+    its reason in the summary line."""
+    (pytest.fail if os.environ.get("CI") else pytest.skip)(reason)
+
+
+def test_the_notebooks_are_numbered_from_00_and_each_checked_table_is_written_by_one():
+    from xdimlib.reports.check import EXPECTED_ROWS, IMITATED
+    assert [p.stem.split("_")[0] for p in NOTEBOOKS] == [f"{i:02d}" for i in range(len(NOTEBOOKS))]
+    sources = {p.stem: p.read_text() for p in NOTEBOOKS}
+    for table in [*EXPECTED_ROWS, *IMITATED]:
+        writers = [n for n, s in sources.items() if f'\\"{table}\\"' in s]
+        assert len(writers) == 1, f"{table} is written by {writers or 'no notebook'}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
@@ -71,12 +83,12 @@ def _code(nb: dict) -> list[str]:
 def test_executed_quick_notebooks_have_no_errors_stderr_or_warnings(path):
     executed = EXECUTED / path.name
     if not executed.exists():
-        pytest.skip(f"{executed.relative_to(ROOT)} does not exist: the quick pipeline has not run it "
-                    f"(./run_all.sh --quick; CI runs it before this test)")
+        missing(f"{executed.relative_to(ROOT)} does not exist: the quick pipeline has not run it "
+                f"(./run_all.sh --quick; CI runs it before this test)")
     nb = json.loads(executed.read_text())
     if _code(nb) != _code(json.loads(path.read_text())):
-        pytest.skip(f"{executed.relative_to(ROOT)} was executed before {path.name} last changed: rerun "
-                    f"./run_all.sh --quick --only {path.stem}")
+        missing(f"{executed.relative_to(ROOT)} was executed before {path.name} last changed: rerun "
+                f"./run_all.sh --quick --only {path.stem}")
     problems = []
     for i, cell in enumerate(nb["cells"]):
         for out in cell.get("outputs", []):

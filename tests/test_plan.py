@@ -2,11 +2,10 @@
 
 import pytest
 
-from xdimlib.imitation import methods
-
-from xdimlib.pipeline import grids
+from xdimlib.core.budgets import get_budget
 from xdimlib.imitation.ail import source_agent_share, trains_source_agent
-from xdimlib.plan import pipeline_configs, plan
+from xdimlib.pipeline import grids
+from xdimlib.plan import EXPERT_JOINTS, pipeline_configs, plan
 
 
 def test_the_plan_counts_every_run_of_the_notebooks_once():
@@ -16,12 +15,12 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0})
     assert p.runs == len(configs)
     assert p.env_steps == sum(round(c.steps * (1 + source_agent_share(c))) for c in configs)
-    settled = grids.imitation_config("default", "gail+experts-all-gate", expert_joints=4, agent_joints=3,
+    settled = grids.imitation_config("default", "gail+experts-stepwise-gate", expert_joints=4, agent_joints=3,
                                      negatives="sa+ta", insert_value="on-manifold")
-    assert source_agent_share(settled) == methods.ExpertsAllGate.SETTLE_AT == 0.5  # SA stops half-way
+    assert source_agent_share(settled) == 0.5  # SA stops half-way
     assert source_agent_share(grids.imitation_config("default", "gail+gate", negatives="sa+ta")) == 1.0
     assert source_agent_share(grids.imitation_config("default", "gail+common", negatives="ta")) == 0.0
-    assert p.expert_env_steps == 1_500_000 * 2 + 3_000_000 * 3
+    assert p.expert_env_steps == sum(get_budget("default").expert_steps[j] for j in EXPERT_JOINTS)
     assert p.core_hours == pytest.approx((p.env_steps / 10_000 + p.expert_env_steps / 5_000) / 3600)
     assert p.wall_hours(4) == pytest.approx(p.core_hours / 4)
     assert not trains_source_agent(grids.imitation_config("default", "gail+common", negatives="ta"))

@@ -98,15 +98,15 @@ def test_gate_figure_draws_a_row_of_pairs_per_method(tmp_path, monkeypatch):
     monkeypatch.setattr(plots.plt, "close", figures.append)
     rows = [{"method": method, "expert_joints": L, "agent_joints": M, "seed": seed, "step": step,
              "gate[x_f]": 0.9 - open_ * step / 400, "gate[cos θ1]": 0.9 - step / 400}
-            for method, open_ in (("gail+experts-gate", 1), ("gail+experts-lean-gate", 0))
+            for method, open_ in (("gail+gate", 1), ("gail+experts-stepwise-gate", 0))
             for L, M in ((3, 2), (4, 3)) for seed in range(2) for step in (0, 100, 200)]
-    plots.gate_figure(pd.DataFrame(rows), tmp_path, "07_table6_not_told", "quick", "gates")
+    plots.gate_figure(pd.DataFrame(rows), tmp_path, "06_table5_beyond_paper", "quick", "gates")
     axes = figures[0].axes
     assert len(axes) == 4  # two methods × two pairs
     assert [ax.get_title() for ax in axes] == ["3 → 2 joints, 2 seed(s)", "4 → 3 joints, 2 seed(s)"] * 2
     assert [sub.get_suptitle() for sub in figures[0].subfigs] == [
-        f"The gate per state dim: GAIL+StateShaping+{gate} (beyond paper)" for gate in ("two-expert gate",
-                                                                                  "two-expert lean gate")]
+        f"The gate per state dim: GAIL+StateShaping+{gate} (beyond paper)" for gate in (
+            "learned gate", "stepwise bounded all-experts gate")]
     x_f = [ax.get_lines()[0].get_ydata() for ax in axes]  # each panel: x_f, then cos θ1, then the 0.5 line
     np.testing.assert_allclose(x_f[0], [0.9, 0.65, 0.4])
     np.testing.assert_allclose(x_f[3], [0.9, 0.9, 0.9])

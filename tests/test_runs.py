@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -53,29 +54,43 @@ def test_every_method_runs_end_to_end(tiny_copy, method):
     assert set(final["artefacts"]) == {"final.pt", "metrics.csv"} and not (directory / "checkpoint.pt").exists()
 
 
-class Fingertip(methods.SharedExtractor):
-    """The toy of docs/adding-a-method.md: f_η sees only the fingertip's x and y."""
+@pytest.fixture
+def toy_method(monkeypatch):
+    """The registry as a process started with ``XDIM_METHODS=toy_method`` sees it; undone afterwards."""
+    monkeypatch.setenv(methods.PLUGINS_VARIABLE, "toy_method")
+    monkeypatch.delitem(sys.modules, "toy_method", raising=False)
+    monkeypatch.setattr(methods, "EXTRACTORS", dict(methods.EXTRACTORS))
+    for cached in (methods._load_plugins, methods._names, methods._parse):
+        cached.cache_clear()
+    yield
+    monkeypatch.undo()
+    for cached in (methods._load_plugins, methods._names, methods._parse):
+        cached.cache_clear()
 
-    name, label, paper = "fingertip", "{head}+fingertip", False
 
-    def select(self, x, agent):
-        return x[..., self.layout(agent).fingertip[:2]]
-
-    def input_names(self):
-        return ["x_f", "y_f"]
-
-
-def test_a_registered_toy_method_runs_end_to_end_and_is_tabulated(tiny_copy, monkeypatch):
-    monkeypatch.setitem(methods.EXTRACTORS, "fingertip", Fingertip)
+def test_the_toy_method_runs_end_to_end_in_spawned_workers_and_is_tabulated(toy_method, tiny_copy):
+    """docs/adding-a-method.md's toy, registered by naming its module in XDIM_METHODS: a two-process sweep (spawned
+    workers, which import it themselves) trains it, and its runs are tabulated under its label."""
     assert "gail+fingertip+dann" in methods.method_names()
-    config = small("gail+fingertip", attention=True, steps=800)
-    final = imitate(config, tiny_copy)
-    assert final["method"] == "gail+fingertip" and np.isfinite(final["ta_ret"])
-    rows = read_metrics(runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "metrics.csv")
+    configs = [small("gail+fingertip", attention=True, steps=800, seed=s) for s in (0, 1)]
+    finals = sweeps.run_sweep(configs, TINY_BUDGET, tiny_copy, jobs=2)
+    assert [f["method"] for f in finals] == ["gail+fingertip"] * 2 and all(np.isfinite(f["ta_ret"]) for f in finals)
+    rows = read_metrics(runs.imitation_dir(configs[0], TINY_BUDGET, tiny_copy) / "metrics.csv")
     assert [k for k in rows[0] if k.startswith("att[")] == ["att[x_f]", "att[y_f]"]
-    df = runs.load_results([config], TINY_BUDGET, tiny_copy)
+    df = runs.load_results(configs, TINY_BUDGET, tiny_copy)
     refs = runs.reference_scores(2, TINY_BUDGET, tiny_copy)
     assert tables.table1_rows(df, refs)[-1]["label"] == "GAIL+fingertip (beyond paper)"
+
+
+def test_a_method_module_that_cannot_be_imported_is_named(monkeypatch):
+    monkeypatch.setenv(methods.PLUGINS_VARIABLE, "no_such_module")
+    methods._load_plugins.cache_clear()
+    try:
+        with pytest.raises(ImportError, match="XDIM_METHODS names 'no_such_module', which cannot be imported"):
+            methods.method_names()
+    finally:
+        monkeypatch.undo()
+        methods._load_plugins.cache_clear()
 
 
 def test_attention_is_logged_and_results_load(tiny_copy):

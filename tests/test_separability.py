@@ -11,7 +11,7 @@ from xdimlib.reports import separability, tables
 from xdimlib.imitation.ail import AILConfig, Discriminator
 from xdimlib.sim.envs import StateLayout
 from xdimlib.learn.evaluate import evaluate, rollout, zero_policy
-from xdimlib.imitation.methods import PerDimClassifier
+from xdimlib.imitation.methods.gate import PerDimClassifier
 from xdimlib.learn.ppo import PPOConfig, policy_fn
 from xdimlib.sim.shaping import StateShaper
 from xdimlib.core.storage import read_json
@@ -123,49 +123,3 @@ def test_the_per_dim_test_finds_the_one_dim_moved_and_no_other(rng):
     assert alone.shape == (4,)
     assert alone[2] == pytest.approx(0.933, abs=0.04)  # Φ(1.5), as a classifier on every dim finds
     assert max(np.delete(alone, 2)) < 0.6
-
-
-def test_what_two_experts_share_is_measured_per_dim_kept_and_measured_again_when_damaged(tiny_copy, monkeypatch,
-                                                                                           capsys):
-    rows = separability.experts_share(2, TINY_BUDGET, tiny_copy)
-    assert [r["dim"] for r in rows] == StateLayout(2).names
-    by = {r["dim"]: r for r in rows}
-    assert by["x_t"]["correlation"] == pytest.approx(1.0) and by["y_t"]["correlation"] == pytest.approx(1.0)
-    assert by["z_t"]["correlation"] is None and by["z_t"]["separability"] == 0.5  # the same targets, a constant z
-    assert all(0.0 <= r["separability"] <= 1.0 for r in rows)
-    kept = runs.expert_dir(runs.expert_config(2, 0, TINY_BUDGET), tiny_copy) / "experts-share-j3.json"
-    measure, calls = separability.held_out_accuracy, []
-    monkeypatch.setattr(separability, "held_out_accuracy", lambda *a, **k: calls.append(a) or measure(*a, **k))
-    assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and calls == []  # reused
-    kept.write_text('{"rows": ')  # damaged: named, moved aside, measured again
-    assert separability.experts_share(2, TINY_BUDGET, tiny_copy) == rows and len(calls) == 1
-    assert f"{kept}" in capsys.readouterr().err and kept.with_name("experts-share-j3.json.corrupt-1").exists()
-    monkeypatch.setattr(separability, "STEPS", separability.STEPS // 2)  # other settings: measured again
-    separability.experts_share(2, TINY_BUDGET, tiny_copy)
-    assert len(calls) == 2
-
-
-def test_an_expert_of_fewer_joints_is_shared_with_as_ta_is_shaped(tiny_copy):
-    """Against the 2-joint expert, the 3-joint one's dims are read in its layout with a joint at θ = 0 inserted at
-    slot 1 (as the all-experts gate reads it): that joint is constant there (no r; told apart wherever SE moves it),
-    the 2-joint arm's base joint sits in slot 2; kept under its own name and settings."""
-    rows = separability.experts_share(3, TINY_BUDGET, tiny_copy, 2)
-    assert [r["dim"] for r in rows] == StateLayout(3).names
-    by = {r["dim"]: r for r in rows}
-    assert all(by[n]["correlation"] is None for n in ("cos θ1", "sin θ1", "θ̇1", "z_f", "z_t"))
-    assert by["x_t"]["correlation"] == pytest.approx(1.0) and by["cos θ2"]["correlation"] is not None
-    kept = runs.expert_dir(runs.expert_config(3, 0, TINY_BUDGET), tiny_copy) / "experts-share-j2.json"
-    assert read_json(kept)["settings"]["insert_value"] == "on-manifold"
-
-
-def test_the_experts_share_table_has_a_row_per_dim_and_a_dash_where_a_body_has_none():
-    def rows(L):
-        return [{"dim": n, "separability": 0.5, "correlation": None if n.startswith("z") else 0.9}
-                for n in StateLayout(L).names]
-    table = tables.experts_share({(2, 3): rows(2), (3, 4): rows(3), (3, 6): rows(3)})
-    assert list(table["dim"]) == StateLayout(3).names
-    assert list(table.columns) == ["dim", "2 vs 3: alone", "2 vs 3: r", "3 vs 4: alone", "3 vs 4: r", "3 vs 6: alone",
-                                   "3 vs 6: r"]
-    line = table.set_index("dim")
-    assert line.loc["cos θ3", "2 vs 3: alone"] == "—" and line.loc["cos θ3", "3 vs 4: alone"] == 0.5
-    assert line.loc["z_f", "3 vs 4: r"] == "—" and line.loc["x_f", "2 vs 3: r"] == 0.9

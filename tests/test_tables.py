@@ -105,8 +105,7 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
     assert list(frame["r_z"][1:4]) == list((runs["ta_ret"][3:] + 12) / 8)
 
 
-@pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED),
-                                        ("table6_imitated", grids.TABLE6_IMITATED)])
+@pytest.mark.parametrize("name, rows", [("table5_imitated", grids.TABLE5_IMITATED)])
 def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
     from xdimlib.reports.check import check_figures
 
@@ -125,18 +124,24 @@ def test_check_figures_wants_the_imitated_tables_whole(tmp_path, name, rows):
     assert problems() == [f"{tmp_path / f'{name}.csv'} has runs without a separability"]
 
 
-def test_check_figures_wants_table_vi_with_a_row_per_cell(tmp_path):
+def test_check_figures_wants_table_v_with_a_row_per_cell_of_its_grid(tmp_path):
+    """Table V has a row per (method, negatives, pair, action prior) its grid runs and three baselines per agent body;
+    a table short of one row is named."""
     from xdimlib.reports.check import EXPECTED_ROWS, check_figures
 
-    # the set gate and the eight two-expert gates each on 3 → 2 (with and without the prior) and the four other
-    # pairs, the match gate and first-joints on 3 → 2 twice each, three baselines for each of the agent bodies 2, 3, 4
-    assert EXPECTED_ROWS["table6"] == 9 * (2 + 4) + 2 + 2 + 9
-    problems = check_figures(tmp_path)
-    assert f"missing {tmp_path / 'table6.csv'}" in problems
-    assert f"missing or empty {tmp_path / 'gate_table6.png'}" in problems
-    assert f"missing or empty {tmp_path / 'gate_table6_experts.png'}" in problems
-    assert f"missing or empty {tmp_path / 'gate_table6_agreement.png'}" in problems
-    assert f"missing or empty {tmp_path / 'table6_experts_share.csv'}" in problems
+    configs = grids.table5_configs("quick", 1)
+    cells = {(c.method, c.negatives, c.expert_joints, c.agent_joints, c.action_prior) for c in configs}
+    assert EXPECTED_ROWS["table5"] == len(cells) + 3 * len({c.agent_joints for c in configs})
+
+    def problems() -> list[str]:
+        return [p for p in check_figures(tmp_path) if "table5.csv" in p]
+
+    assert problems() == [f"missing {tmp_path / 'table5.csv'}"]
+    rows = [{"row": i, "return_mean": -5.0} for i in range(EXPECTED_ROWS["table5"])]
+    tables.write_frame(pd.DataFrame(rows), tmp_path, "table5", "06", "quick", "Table V")
+    assert problems() == []
+    tables.write_frame(pd.DataFrame(rows[1:]), tmp_path, "table5", "06", "quick", "Table V")
+    assert problems() == [f"{tmp_path / 'table5.csv'} has {len(rows) - 1} rows, expected {len(rows)}"]
 
 
 def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsys):

@@ -60,7 +60,7 @@ def seeds_for(budget: str, seeds: int | None, beyond: bool = False) -> int:
 def project_root() -> Path:
     """The source checkout holding the package (notebooks, figures, results beside it); the current folder
     when the package is installed elsewhere (e.g. into site-packages)."""
-    checkout = Path(__file__).resolve().parent.parent
+    checkout = Path(__file__).resolve().parents[2]  # xdimlib/core/budgets.py → the checkout
     return checkout if (checkout / "pyproject.toml").exists() else Path.cwd()
 
 

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from PIL import Image as PILImage  # noqa: E402
 
-from . import __version__  # noqa: E402
+from ..core.provenance import __version__  # noqa: E402
 from ..sim.envs import StateLayout  # noqa: E402
 from ..imitation.methods import adversarial, method_label  # noqa: E402
 

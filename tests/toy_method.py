@@ -1,0 +1,16 @@
+"""The toy method of docs/adding-a-method.md, as a module a sweep's workers import (``XDIM_METHODS=toy_method``)."""
+
+from xdimlib.imitation.methods import SharedExtractor, register
+
+
+@register
+class Fingertip(SharedExtractor):
+    """f_η sees only the fingertip's x and y."""
+
+    name, label, paper = "fingertip", "{head}+fingertip", False
+
+    def select(self, x, agent):  # agent is "se", "sa" or "ta"
+        return x[..., self.layout(agent).fingertip[:2]]
+
+    def input_names(self):
+        return ["x_f", "y_f"]
