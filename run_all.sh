@@ -44,7 +44,7 @@ install_git_filter() {
 run_tests() {
   setup
   local rc=0
-  "$PY" -m pytest -q -rs "$@" || rc=$?
+  "$PY" -m pytest -q "$@" || rc=$?
   if [[ $rc == 5 ]]; then echo "run_all.sh: pytest collected no tests: failing" >&2; exit 1; fi
   exit $rc
 }

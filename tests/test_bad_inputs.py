@@ -7,10 +7,11 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from conftest import TINY_BUDGET, kill_at_call
+
 from xdimlib import cli
 from xdimlib.core import options, storage
+from xdimlib.pipeline import parameters
 from xdimlib.imitation.ail import AILConfig, AILTrainer
 from xdimlib.learn.experts import ExpertConfig
 
@@ -25,7 +26,7 @@ CLI_CASES = [
     ("imitate --steps 0", ["--steps", "got 0"]),
     ("imitate --steps 1e12", ["--steps", "1e12"]),
     ("imitate --steps 100000000000", ["--steps", "10,000,000,000"]),
-    ("imitate --method gail+magic", ["--method", "gail+magic", "known methods"]),
+    ("imitate --method gail+magic", ["--method", "gail+magic", "extractors shaping, cca"]),
     ("imitate --method airl+cca+dann", ["--method", "airl+cca+dann"]),
     ("imitate --expert-joints 7", ["--expert-joints", "7", "2..6"]),
     ("imitate --agent-joints 1", ["--agent-joints", "1"]),
@@ -144,7 +145,7 @@ def test_notebook_parameters_are_checked_by_the_same_rules(params, words, tmp_pa
     (tmp_path / "file").write_text("")
     params = {k: str(tmp_path / "file") if v == FILE else v for k, v in params.items()}
     with pytest.raises(options.OptionError) as err:
-        options.notebook_parameters(**params)
+        parameters.notebook_parameters(**params)
     for word in words:
         assert word in str(err.value)
 
@@ -156,7 +157,7 @@ def test_the_python_api_applies_the_same_rules():
         AILConfig(steps=10**11).validate()
     with pytest.raises(options.OptionError, match="seed must be"):
         ExpertConfig(joints=3, seed=2**40).validate()
-    assert options.notebook_parameters(budget="quick", seeds=None, jobs="2", action_priors=[0, 1]) == {
+    assert parameters.notebook_parameters(budget="quick", seeds=None, jobs="2", action_priors=[0, 1]) == {
         "budget": "quick", "seeds": None, "jobs": 2, "action_priors": (0.0, 1.0)}
 
 

@@ -13,12 +13,12 @@ import pytest
 import torch
 from conftest import TINY_BUDGET, kill_at_call
 
-from xdimlib.pipeline import cache, runs
+from xdimlib.core.storage import CorruptFileError, MetricsCSV, read_metrics
 from xdimlib.imitation.ail import AILConfig, AILTrainer
-from xdimlib.pipeline.cache import RunLockedError, run_lock
 from xdimlib.learn.experts import ExpertConfig
 from xdimlib.learn.ppo import PPOConfig
-from xdimlib.core.storage import CorruptFileError, MetricsCSV, read_metrics
+from xdimlib.pipeline import cache, runs
+from xdimlib.pipeline.cache import RunLockedError, run_lock
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 CONFIG = AILConfig(method="gail+shaping", steps=800, ppo=SMALL_PPO, curve_episodes=4)

@@ -4,12 +4,11 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import TINY_BUDGET
 
+from xdimlib.cli import build_parser, main
 from xdimlib.pipeline import runs
 from xdimlib.pipeline.cache import run_lock
-from xdimlib.cli import build_parser, main
 from xdimlib.pipeline.grids import imitation_config
 
 
@@ -28,7 +27,8 @@ def test_bench_envs_parses():
 def test_an_unknown_method_is_one_line_naming_the_known_ones(capsys):
     assert main(["imitate", "--method", "gail+magic"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("xdim imitate: error: --method: unknown method 'gail+magic'; known methods: gail+shaping,")
+    assert err.startswith("xdim imitate: error: --method: unknown method 'gail+magic'; a method is head+extractor"
+                          "[+aligner] with heads gail, airl, gwil; extractors shaping, cca, ae, common, gate,")
     assert err.count("\n") == 1
 
 
@@ -52,8 +52,8 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
 def test_train_expert_with_the_imitation_learner_is_its_own_run_scored_against_the_budget_expert(tiny_copy, capsys):
     """``--learner imitation`` trains the imitation runs' PPO settings on the true reward under its own key (the
     budget's expert untouched) and scores it as an imitation run is, against the budget's expert of the body."""
-    from xdimlib.learn.experts import LEARNERS
     from xdimlib.core.storage import read_json
+    from xdimlib.learn.experts import LEARNERS
     assert main(["train-expert", "--joints", "2", "--budget", TINY_BUDGET, "--steps", "3200", "--learner",
                  "imitation", "--results", str(tiny_copy)]) == 0
     out = capsys.readouterr().out

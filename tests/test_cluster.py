@@ -5,12 +5,12 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-
 from conftest import TINY_BUDGET
 from test_runs import small
+
 from xdimlib.core import budgets, options
-from xdimlib.pipeline import runs, sweeps
 from xdimlib.core.storage import read_metrics
+from xdimlib.pipeline import runs, sweeps
 
 pytestmark = pytest.mark.slow
 

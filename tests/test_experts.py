@@ -6,9 +6,9 @@ import pytest
 import torch
 from conftest import kill_at_call
 
+from xdimlib.core.storage import CorruptFileError, load_checkpoint, load_npz, read_json, read_metrics, save_checkpoint
 from xdimlib.learn.experts import ExpertConfig, load_demos, load_expert, make_demos, train_expert
 from xdimlib.learn.ppo import PPO, PPOConfig
-from xdimlib.core.storage import CorruptFileError, load_checkpoint, load_npz, read_json, read_metrics, save_checkpoint
 
 TINY = ExpertConfig(joints=2, seed=0, total_steps=4 * 400, select_every=800, select_episodes=4,
                     checkpoint_every=800, ppo=PPOConfig(num_envs=8, num_steps=50, minibatch_size=400, update_epochs=1))

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from conftest import TINY_BUDGET
+
 from xdimlib.core.storage import load_checkpoint, read_json
 
 pytestmark = pytest.mark.slow

@@ -33,8 +33,8 @@ def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_c
     import os
     import time
 
-    from xdimlib.plan import efficiency, main, moved_env_steps
     from xdimlib.core.storage import read_json
+    from xdimlib.plan import efficiency, main, moved_env_steps
 
     finals = sorted(tiny_copy.glob("experts/*/final.json"))
     assert len(finals) == 2

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from xdimlib.sim.envs import EPISODE_STEPS, BatchedReacherEnv
 from xdimlib.learn.ppo import PPO, PPOConfig, episode_sums, gae, gaussian_log_prob
+from xdimlib.sim.envs import EPISODE_STEPS, BatchedReacherEnv
 
 TINY = PPOConfig(num_envs=8, num_steps=50, minibatch_size=200, update_epochs=2)
 

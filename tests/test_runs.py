@@ -10,15 +10,13 @@ import pytest
 import torch
 from conftest import TINY_BUDGET, kill_at_call
 
-from xdimlib.imitation import methods
-
-from xdimlib.pipeline import runs, sweeps
-
-from xdimlib.reports import tables
-from xdimlib.imitation.ail import AILConfig, AILTrainer
-from xdimlib.pipeline.grids import TABLE1_METHODS
-from xdimlib.learn.ppo import PPOConfig
 from xdimlib.core.storage import load_checkpoint, read_json, read_metrics
+from xdimlib.imitation import methods
+from xdimlib.imitation.ail import AILConfig, AILTrainer
+from xdimlib.learn.ppo import PPOConfig
+from xdimlib.pipeline import runs, sweeps
+from xdimlib.pipeline.grids import TABLE1_METHODS
+from xdimlib.reports import tables
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 
@@ -179,19 +177,22 @@ def test_gwil_runs_end_to_end(tiny_copy):
     assert final["method"] == "gwil+raw" and final["env_steps"] == 800 and np.isfinite(final["ta_ret"])
 
 
-def test_the_two_expert_gate_trains_its_second_expert_and_is_checked_against_its_demos(tiny_copy, capsys):
-    """A sweep of the two-expert gate on 3 → 2 trains the 4-joint expert first; the run's identity and final.json
-    name its demonstrations, and changed ones invalidate the run as the source expert's do."""
-    config = small("gail+experts-gate", negatives="sa+ta", insert_value="on-manifold", steps=800)
+def test_the_stepwise_gate_trains_its_other_experts_and_is_checked_against_their_demos(tiny_copy, capsys):
+    """A sweep of the stepwise gate on 3 → 2 trains the 6-, 4- and 5-joint experts first; the run's identity and
+    final.json name each one's demonstrations, and changed ones invalidate the run as the source expert's do."""
+    config = small("gail+experts-stepwise-gate", negatives="sa+ta", insert_value="on-manifold", steps=800)
+    assert config.source_joints == (3, 6, 4, 5)
     [final] = sweeps.run_sweep([config], TINY_BUDGET, tiny_copy, jobs=1)
-    second = runs.expert_dir(runs.expert_config(4, 0, TINY_BUDGET), tiny_copy) / "demos-100" / "demos.json"
-    assert final["second_demos_sha256"] == read_json(second)["sha256"] != final["demos_sha256"]
+    demos = {j: runs.expert_dir(runs.expert_config(j, 0, TINY_BUDGET), tiny_copy) / "demos-100" / "demos.json"
+             for j in (3, 4, 5, 6)}
+    assert final["second_demos_sha256"] == read_json(demos[6])["sha256"] != final["demos_sha256"]
+    assert [final[f"other_demos_sha256_j{j}"] for j in (4, 5)] == [read_json(demos[j])["sha256"] for j in (4, 5)]
     saved = read_json(runs.imitation_dir(config, TINY_BUDGET, tiny_copy) / "config.json")
-    assert saved["second_demos"]["expert"]["expert"]["joints"] == 4
+    assert saved["second_demos"]["expert"]["expert"]["joints"] == 6 and sorted(saved["other_demos"]) == ["4", "5"]
     assert "second_demos" not in runs.imitation_spec(small(), TINY_BUDGET)  # other runs keep their identity
     assert runs.finished_imitation(config, TINY_BUDGET, tiny_copy) == final
-    meta = read_json(second)
-    second.write_text(json.dumps({**meta, "sha256": "0" * 64}))
+    meta = read_json(demos[5])
+    demos[5].write_text(json.dumps({**meta, "sha256": "0" * 64}))
     assert runs.finished_imitation(config, TINY_BUDGET, tiny_copy) is None
     assert "the demonstrations changed since this run was trained" in capsys.readouterr().err
 

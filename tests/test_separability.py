@@ -5,16 +5,15 @@ import pytest
 import torch
 from conftest import TINY_BUDGET
 
-from xdimlib.pipeline import runs
-
-from xdimlib.reports import separability, tables
-from xdimlib.imitation.ail import AILConfig, Discriminator
-from xdimlib.sim.envs import StateLayout
-from xdimlib.learn.evaluate import evaluate, rollout, zero_policy
-from xdimlib.imitation.methods.gate import PerDimClassifier
-from xdimlib.learn.ppo import PPOConfig, policy_fn
-from xdimlib.sim.shaping import StateShaper
 from xdimlib.core.storage import read_json
+from xdimlib.imitation.ail import AILConfig, Discriminator
+from xdimlib.imitation.methods.gate import PerDimClassifier
+from xdimlib.learn.evaluate import evaluate, rollout, zero_policy
+from xdimlib.learn.ppo import PPOConfig, policy_fn
+from xdimlib.pipeline import runs
+from xdimlib.reports import separability
+from xdimlib.sim.envs import StateLayout
+from xdimlib.sim.shaping import StateShaper
 
 
 def test_rollout_states_end_at_the_scored_final_distance():

@@ -5,7 +5,6 @@ import pandas as pd
 import pytest
 
 from xdimlib.pipeline import grids
-
 from xdimlib.reports import tables
 
 REFS = {"expert": -4.0, "random": -44.0, "zero": -12.0, "expert_final_distance": 0.03,

@@ -4,13 +4,13 @@ import imageio.v2 as imageio
 import matplotlib.image
 import numpy as np
 import pytest
-
 from conftest import TINY_BUDGET
 from test_envs import _can_render
+
 from xdimlib import cli
 from xdimlib.pipeline import runs
-from xdimlib.reports import video
 from xdimlib.pipeline.grids import imitation_config
+from xdimlib.reports import video
 
 pytestmark = pytest.mark.slow
 

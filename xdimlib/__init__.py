@@ -10,7 +10,7 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 import gymnasium as gym
 
-from .core.provenance import __version__
+from .core.provenance import __version__  # noqa: F401  (xdimlib.__version__)
 
 if "xdimlib/Reacher-v0" not in gym.registry:
     gym.register(

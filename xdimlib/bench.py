@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import statistics
 import time
-from types import SimpleNamespace
 from collections.abc import Callable
+from types import SimpleNamespace
 
 import gymnasium as gym
 import mujoco

@@ -10,8 +10,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .core import options
-from .pipeline import parameters
 from .imitation.ail import NEGATIVES
+from .pipeline import parameters
 from .sim.shaping import VALUE_NAMES
 
 
@@ -138,8 +138,8 @@ IMITATE_FLAGS = {"expert_joints": "--expert-joints", "agent_joints": "--agent-jo
 
 def _imitation_config(args: argparse.Namespace):
     """The run's config from the flags, every flag and combination checked (one line naming the flags)."""
-    from .pipeline.grids import imitation_config
     from .imitation.methods import parse_method
+    from .pipeline.grids import imitation_config
     method = parse_method(args.method)
     shaping = [flag for flag, value in (("--insert-slot", args.insert_slot), ("--insert-value", args.insert_value))
                if value is not None]
@@ -203,10 +203,10 @@ def _runs(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
+    from .core.storage import read_json
     from .learn.evaluate import EVAL_SEED, evaluate
     from .learn.ppo import policy_fn
     from .pipeline.runs import safe_ratio, stored_policy
-    from .core.storage import read_json
     agent, joints, what = stored_policy(args.folder)
     if args.views and what != "ta":
         raise ValueError(f"--views needs an imitation run's folder; {args.folder} holds an expert")

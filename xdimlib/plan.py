@@ -16,9 +16,9 @@ import dataclasses
 import time
 from pathlib import Path
 
-from .pipeline import grids
-from .imitation.ail import AILConfig, AILTrainer, source_agent_share
 from .core.budgets import get_budget, results_dir, seeds_for
+from .imitation.ail import AILConfig, AILTrainer, source_agent_share
+from .pipeline import grids
 from .sim.envs import BatchedReacherEnv
 
 EXPERT_JOINTS = (2, 3, 4, 5, 6)

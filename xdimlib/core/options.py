@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .budgets import BUDGETS
 from ..sim.envs import check_num_joints
+from .budgets import BUDGETS
 
 MAX_SEED = 2**32 - 1
 """Seeds feed ``numpy.random.SeedSequence`` and torch: 0..2³² − 1."""

@@ -27,13 +27,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..core import options
-from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
-from ..learn.evaluate import SELECT_SEED, evaluate
-from .methods import ALIGNERS, EXTRACTORS, AgentName, Context, DiscConfig, Method, parse_method
-from ..learn.ppo import PPO, PPOConfig, Rollout, policy_fn
 from ..core.seeds import IMITATION_STREAMS, streams, torch_seeded
-from ..sim.shaping import SlotSpec, ValueSpec, check_value, resolve_slots
 from ..core.storage import save_checkpoint
+from ..learn.evaluate import SELECT_SEED, evaluate
+from ..learn.ppo import PPO, PPOConfig, Rollout, policy_fn
+from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from ..sim.shaping import SlotSpec, ValueSpec, check_value, resolve_slots
+from .methods import ALIGNERS, EXTRACTORS, AgentName, Context, DiscConfig, Method, parse_method
 
 NEGATIVES = ("sa", "ta", "sa+ta")
 """Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond

@@ -14,16 +14,24 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.provenance import __version__
-
 from ..core import options
+from ..core.provenance import __version__
+from ..core.seeds import EXPERT_STREAMS, streams
+from ..core.storage import (
+    CorruptFileError,
+    arrays_sha256,
+    file_sha256,
+    load_checkpoint,
+    load_npz,
+    read_json,
+    save_checkpoint,
+    save_npz,
+    write_json,
+)
 from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints, clip_actions
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
-from ..core.seeds import EXPERT_STREAMS, streams
-from ..core.storage import (CorruptFileError, arrays_sha256, file_sha256, load_checkpoint, load_npz, read_json,
-                      save_checkpoint, save_npz, write_json)
 
 DEMO_SEED = 3_000_000
 """First env seed of the demonstration episodes (disjoint from evaluation and selection seeds)."""

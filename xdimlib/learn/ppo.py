@@ -23,8 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..sim.envs import BatchedReacherEnv, clip_actions
 from ..core.seeds import streams, torch_seeded
+from ..sim.envs import BatchedReacherEnv, clip_actions
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,8 +3,8 @@ at a budget."""
 
 from __future__ import annotations
 
-from ..imitation.ail import AILConfig
 from ..core.budgets import get_budget
+from ..imitation.ail import AILConfig
 from ..imitation.methods import parse_method
 
 TABLE1_METHODS = ("gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",

@@ -13,16 +13,24 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..imitation.ail import AILConfig, AILTrainer, Discriminator
 from ..core.budgets import Budget, get_budget, results_dir
-from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
-from ..sim.envs import StateLayout, check_num_joints
+from ..core.storage import CorruptFileError, load_checkpoint, read_json, read_metrics
+from ..imitation.ail import AILConfig, AILTrainer, Discriminator
 from ..learn.evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
-from ..learn.experts import (DEMO_EPISODES, DEMO_SEED, Demos, ExpertConfig, load_demos, load_expert, make_demos,
-                      train_expert)
+from ..learn.experts import (
+    DEMO_EPISODES,
+    DEMO_SEED,
+    Demos,
+    ExpertConfig,
+    load_demos,
+    load_expert,
+    make_demos,
+    train_expert,
+)
 from ..learn.ppo import Agent, PPOConfig
 from ..learn.runloop import Schedule, train
-from ..core.storage import CorruptFileError, load_checkpoint, read_json, read_metrics
+from ..sim.envs import StateLayout, check_num_joints
+from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
 """The evaluation settings every run's score depends on (part of every run's key)."""

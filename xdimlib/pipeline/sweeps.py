@@ -20,13 +20,12 @@ import torch
 from tqdm.auto import tqdm
 
 from ..core import options
-from ..imitation.ail import AILConfig
 from ..core.budgets import Budget, get_budget, results_dir
+from ..core.storage import read_json
+from ..imitation.ail import AILConfig
 from ..learn.evaluate import baselines
 from ..learn.experts import DEMO_EPISODES, ExpertConfig
-from .runs import (expert_config, expert_dir, finished_imitation, get_demos, get_expert,
-                   imitation_inputs, run_imitation)
-from ..core.storage import read_json
+from .runs import expert_config, expert_dir, finished_imitation, get_demos, get_expert, imitation_inputs, run_imitation
 
 
 def default_jobs() -> int:

@@ -14,8 +14,8 @@ import pandas as pd  # noqa: E402
 from PIL import Image as PILImage  # noqa: E402
 
 from ..core.provenance import __version__  # noqa: E402
-from ..sim.envs import StateLayout  # noqa: E402
 from ..imitation.methods import adversarial, method_label  # noqa: E402
+from ..sim.envs import StateLayout  # noqa: E402
 
 
 def save_figure(fig: plt.Figure, out_dir: str | Path, name: str, caption: str) -> list[Path]:

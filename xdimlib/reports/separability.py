@@ -17,16 +17,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..imitation.ail import Discriminator
-from ..pipeline.cache import move_aside, run_lock
-from ..sim.envs import StateLayout
-from ..learn.evaluate import Policy, rollout
-from ..learn.experts import load_expert
-from ..imitation.methods import Normalizer, mlp
-from ..learn.ppo import policy_fn
-from ..pipeline.runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
 from ..core.seeds import torch_threads
 from ..core.storage import CorruptFileError, read_json, write_json
+from ..imitation.ail import Discriminator
+from ..imitation.methods import Normalizer, mlp
+from ..learn.evaluate import Policy, rollout
+from ..learn.experts import load_expert
+from ..learn.ppo import policy_fn
+from ..pipeline.cache import move_aside, run_lock
+from ..pipeline.runs import expert_config, get_expert, imitation_discriminator, imitation_policies, source_expert_dir
+from ..sim.envs import StateLayout
 
 VIEWS: dict[str, Callable[[StateLayout, int], np.ndarray]] = {
     "fingertip and target": lambda layout, m: layout.common,

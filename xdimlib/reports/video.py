@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from ..core.provenance import __version__
-from ..sim.envs import EPISODE_STEPS, ReacherEnv, clip_actions
 from ..learn.evaluate import EVAL_SEED
 from ..learn.ppo import policy_fn
 from ..pipeline.runs import imitation_policies, stored_policy
+from ..sim.envs import EPISODE_STEPS, ReacherEnv, clip_actions
 
 FPS = 25
 """Frames per second of the videos (the env steps at 50 per simulated second: half speed)."""

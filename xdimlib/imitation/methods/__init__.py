@@ -27,8 +27,20 @@ import os
 from importlib.metadata import entry_points
 
 from .aligners import Dann, Mmd
-from .base import (AgentName, Aligner, Context, DiscConfig, FeatureExtractor, Features, Head, Normalizer, Sources,
-                   flat_states, grad_reverse, mlp)
+from .base import (
+    AgentName,
+    Aligner,
+    Context,
+    DiscConfig,
+    FeatureExtractor,
+    Features,
+    Head,
+    Normalizer,
+    Sources,
+    flat_states,
+    grad_reverse,
+    mlp,
+)
 from .extractors import CCA, AlignedCCA, Autoencoders, Common, FrozenCCA, Raw, Shaping, SharedExtractor
 from .gate import Gate, GateSpec, LearnedGate, StepwiseGate
 from .heads import Airl, Gail, Gwil
@@ -144,11 +156,10 @@ def _parse(text: str) -> Method:
 
 def _unknown(text: object) -> Method:
     names = method_names()
-    near = difflib.get_close_matches(str(text), names, n=3, cutoff=0.5)
+    near = difflib.get_close_matches(str(text), names, n=3, cutoff=0.8)
     hint = f"did you mean {' or '.join(repr(n) for n in near)}? " if near else ""
     raise ValueError(f"unknown method {text!r}; {hint}a method is head+extractor[+aligner] with heads "
-                     f"{', '.join(HEADS)}; extractors {', '.join(EXTRACTORS)}; aligners {', '.join(ALIGNERS)} "
-                     f"(`xdim imitate --help` lists them all)")
+                     f"{', '.join(HEADS)}; extractors {', '.join(EXTRACTORS)}; aligners {', '.join(ALIGNERS)}")
 
 
 def adversarial(text: str) -> bool:
