@@ -49,6 +49,20 @@ run_tests() {
   exit $rc
 }
 
+# The progress lines a notebook prints (xdimlib.core.progress), as they come: on a terminal one line redrawn in
+# place, elsewhere (a log, tee, CI) line by line. The notebook prints one at least every $XDIM_PROGRESS_INTERVAL s.
+show_progress() {
+  local log=$1 pid=$2 line
+  local pattern=': [0-9]+/[0-9]+ (runs|steps)|: [0-9.]+[kM]?/[0-9.]+[kM]? steps'
+  if [[ -t 1 ]]; then
+    tail -n +1 -F --pid="$pid" "$log" 2>/dev/null | grep --line-buffered -E "$pattern" \
+      | while IFS= read -r line; do printf '\r\033[K  %s' "${line:0:$(( ${COLUMNS:-120} - 3 ))}"; done || true
+    printf '\r\033[K'
+  else
+    tail -n +1 -F --pid="$pid" "$log" 2>/dev/null | grep --line-buffered -E "$pattern" | sed -u 's/^/  /' || true
+  fi
+}
+
 run_pipeline() {
   local budget=$1; shift
   local jobs="" seeds="" only="" scheduler=""
@@ -62,6 +76,8 @@ run_pipeline() {
     esac
   done
   setup
+  # a notebook's progress line at least every 10 s for a terminal's live line, every minute for a log
+  if [[ -t 1 ]]; then export XDIM_PROGRESS_INTERVAL=${XDIM_PROGRESS_INTERVAL:-10}; fi
   "$PY" -m xdimlib.pipeline.parameters --budget "$budget" ${jobs:+--jobs "$jobs"} ${seeds:+--seeds "$seeds"} ${scheduler:+--scheduler "$scheduler"} || exit 2
   [[ -z $only || -f notebooks/$only.ipynb ]] || die "--only: no notebook named $only in notebooks/"
   local figures=$ROOT/figures
@@ -84,14 +100,20 @@ run_pipeline() {
     [[ -n $jobs ]] && args+=(-p jobs "$jobs")
     [[ -n $seeds ]] && args+=(-p seeds "$seeds")  # seeds per row, a parameter of every notebook
     [[ -n $scheduler ]] && args+=(-p scheduler "$scheduler")
-    if ! "$PY" -m papermill --no-progress-bar -k "$KERNEL" "${args[@]}" "$nb" "$executed/$name.ipynb" \
-        > "$executed/$name.log" 2>&1; then
+    local log=$executed/$name.log nb_start=$SECONDS nb_t0
+    nb_t0=$(date +%s.%N)
+    "$PY" -m papermill --no-progress-bar --log-output -k "$KERNEL" "${args[@]}" "$nb" "$executed/$name.ipynb" \
+      > "$log" 2>&1 &
+    local pid=$!
+    show_progress "$log" "$pid"
+    if ! wait "$pid"; then
       echo "run_all.sh: notebook $name failed; the failing cell and its error:" >&2
       grep -A 30 -E "PapermillExecutionError|Exception encountered at" "$executed/$name.log" | head -n 40 >&2 \
         || tail -n 40 "$executed/$name.log" >&2
       echo "run_all.sh: full log: $executed/$name.log; executed notebook: $executed/$name.ipynb" >&2
       exit 1
     fi
+    "$PY" -m xdimlib.plan --summary "$name" --since "$nb_t0" --wall "$((SECONDS - nb_start))" | sed 's/^/run_all.sh: /'
     ran=$((ran + 1))
   done
   if [[ $ran == 0 ]]; then
@@ -104,6 +126,29 @@ run_pipeline() {
       --raw "$raw" | sed 's/^/run_all.sh: /'
   fi
   echo "run_all.sh: tables and figures in $figures, executed notebooks in $executed, runs in ${XDIM_RESULTS:-$ROOT/results}"
+}
+
+# JupyterLab's first start asks "Would you like to get notified about official Jupyter news?". This environment's
+# default is never to fetch them: a file in overrides.d of the .venv's application settings, which JupyterLab reads
+# before an overrides.json and the user's own settings (so a user's choice still wins), and nothing in $HOME.
+lab_defaults() {
+  local dir=$VENV/share/jupyter/lab/settings/overrides.d
+  mkdir -p "$dir"
+  echo '{"@jupyterlab/apputils-extension:notification": {"fetchNews": "false"}}' > "$dir/xdimlib.json"
+}
+
+# JupyterLab marks a notebook with outputs it did not sign itself "not trusted" (and hides its HTML outputs): sign
+# the project's notebooks and the pipeline's executed ones, which run_all.sh's own runs wrote. Signing stores a hash
+# in the notary's database and leaves the files as they are; a notebook changed since is untrusted until the next
+# start signs it again. The arguments are the notary's settings, the same as the server's.
+trust_notebooks() {
+  local nb found=()
+  for nb in notebooks/*.ipynb figures/notebooks/*.ipynb figures/quick/notebooks/*.ipynb; do
+    if [[ -f $nb ]]; then found+=("$nb"); fi
+  done
+  [[ ${#found[@]} -gt 0 ]] || return 0
+  "$VENV/bin/jupyter" trust "$@" "${found[@]}" >/dev/null \
+    || echo "run_all.sh: could not sign the notebooks: JupyterLab shows them as not trusted" >&2
 }
 
 run_lab() {
@@ -123,7 +168,12 @@ run_lab() {
   [[ -n $ip && $ip != *[[:space:]/]* ]] || die "--ip must be an address or host name such as 127.0.0.1 or 0.0.0.0, got '$ip'"
   [[ -d $dir ]] || die "--notebook-dir must be an existing folder, got '$dir'"
   setup
-  local args=(--no-browser --notebook-dir="$dir" --ip="$ip" --port="$port" --ServerApp.port_retries=0)
+  lab_defaults
+  # the notary's signatures and key in .venv, not in the user's Jupyter data folder (their default)
+  local notary=(--NotebookNotary.db_file="$VENV/share/jupyter/nbsignatures.db"
+                --NotebookNotary.secret_file="$VENV/share/jupyter/notebook_secret")
+  trust_notebooks "${notary[@]}"
+  local args=(--no-browser --notebook-dir="$dir" --ip="$ip" --port="$port" --ServerApp.port_retries=0 "${notary[@]}")
   if [[ $(id -u) == 0 ]]; then args+=(--allow-root); fi  # jupyter refuses to start as root without it
   local host=$ip
   if [[ $ip == 0.0.0.0 || $ip == :: ]]; then host="<this machine's address>"

@@ -4,6 +4,7 @@ import matplotlib.image
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+import pytest
 
 from xdimlib.reports import plots
 
@@ -17,33 +18,83 @@ def test_curve_label_names_method_and_joint_pair():
     assert plots.curve_label({"method": "gwil+raw", "negatives": "sa"}) == "GWIL [Fickinger+] (beyond paper)"
 
 
-def _curves() -> pd.DataFrame:
+def _curves(priors: tuple[float, ...] = (0.0,)) -> pd.DataFrame:
     rows = []
-    for pair in ((3, 2), (4, 3)):
-        for seed in range(2):
-            for step in (0, 100, 200):
-                rows.append({"method": "airl+shaping", "expert_joints": pair[0], "agent_joints": pair[1], "seed": seed,
-                             "action_prior": 0.0, "step": step, "ta_eval_return": -12.0 + step / 50 - pair[0],
-                             "ta_eval_final_distance": 0.2 - step / 2000, "ref_expert": -4.0, "ref_random": -44.0,
-                             "ref_zero": -12.0})
+    for prior in priors:
+        for pair in ((3, 2), (4, 3)):
+            for seed in range(2):
+                for step in (0, 100, 200):
+                    rows.append({"method": "airl+shaping", "expert_joints": pair[0], "agent_joints": pair[1],
+                                 "seed": seed, "action_prior": prior, "step": step,
+                                 "ta_eval_return": -12.0 + step / 50 - pair[0] + prior,
+                                 "ta_eval_final_distance": 0.2 - step / 2000, "ref_expert": -4.0, "ref_random": -44.0,
+                                 "ref_zero": -12.0})
     return pd.DataFrame(rows)
 
 
-def test_learning_curves_group_by_joint_pair(tmp_path, monkeypatch):
+def _drawn_curves(tmp_path, monkeypatch, curves: pd.DataFrame) -> tuple[plt.Figure, list]:
+    """The figure learning_curves draws of ``curves``, grouped by method and joint pair, and the files it saves."""
     figures = []
     monkeypatch.setattr(plots.plt, "close", figures.append)
-    paths = plots.learning_curves(_curves(), tmp_path, "04_table4_joint_counts", "quick", "curves",
+    paths = plots.learning_curves(curves, tmp_path, "04_table4_joint_counts", "quick", "curves",
                                   ("method", "expert_joints", "agent_joints"))
+    return figures[0], paths
+
+
+def _curve_lines(ax: plt.Axes) -> list:
+    """A panel's curves, without its reference lines."""
+    return [line for line in ax.get_lines() if line.get_color() in plots.OKABE_ITO]
+
+
+def test_learning_curves_draw_a_panel_per_group_in_each_quantity(tmp_path, monkeypatch):
+    fig, paths = _drawn_curves(tmp_path, monkeypatch, _curves())
     assert [p.name for p in paths] == ["curves.png", "curves.pdf"]
     img = matplotlib.image.imread(paths[0])
     assert img.ndim == 3 and float(np.std(img)) > 0.01
-    ratio_random, ratio_zero, distance = figures[0].axes  # one action prior: one row of three panels
-    labels = [t.get_text() for t in distance.get_legend().get_texts()]
-    assert labels == ["AIRL+StateShaping, 3 → 2 joints", "AIRL+StateShaping, 4 → 3 joints"]
-    line = ratio_zero.get_lines()[0]  # 3 → 2, mean over both seeds: (ret − zero) / (expert − zero)
+    assert [sub.get_suptitle() for sub in fig.subfigs] == [title for _, title in plots.CURVE_QUANTITIES]
+    blocks = [sub.axes for sub in fig.subfigs]
+    assert [len(axes) for axes in blocks] == [2, 2, 2]  # one panel per joint pair in each quantity
+    for axes in blocks:
+        assert [ax.get_title().replace("\n", " ") for ax in axes] == [
+            "AIRL+StateShaping, 3 → 2 joints", "AIRL+StateShaping, 4 → 3 joints"]
+        assert axes[0].get_shared_y_axes().joined(axes[0], axes[1])  # compared at a glance
+    (random_32, _), (zero_32, _), (_, distance_43) = blocks
+    line = _curve_lines(zero_32)[0]  # 3 → 2, mean over both seeds: (ret − zero) / (expert − zero)
     np.testing.assert_allclose(line.get_xdata(), [0, 100, 200])
     np.testing.assert_allclose(line.get_ydata(), [(-15.0 + s / 50 + 12) / 8 for s in (0, 100, 200)])
-    np.testing.assert_allclose(distance.get_lines()[1].get_ydata(), [0.2, 0.15, 0.1])
+    np.testing.assert_allclose(_curve_lines(random_32)[0].get_ydata(),
+                               [(-15.0 + s / 50 + 44) / 40 for s in (0, 100, 200)])
+    np.testing.assert_allclose(_curve_lines(distance_43)[0].get_ydata(), [0.2, 0.15, 0.1])
+
+
+def test_learning_curves_mark_the_expert_and_the_zero_action_levels(tmp_path, monkeypatch):
+    fig, _ = _drawn_curves(tmp_path, monkeypatch, _curves())
+    random, zero, distance = (sub.axes[0] for sub in fig.subfigs)
+
+    def levels(ax):
+        return [(line.get_ydata()[0], line.get_linestyle()) for line in ax.get_lines()
+                if line.get_color() not in plots.OKABE_ITO]
+
+    assert levels(random) == [(1.0, ":"), (pytest.approx((-12.0 + 44) / 40), "--")]  # the do-nothing policy's ratio
+    assert levels(zero) == [(1.0, ":"), (0.0, "--")]
+    assert levels(distance) == []
+
+
+def test_learning_curves_colour_each_action_prior_in_the_okabe_ito_palette(tmp_path, monkeypatch):
+    assert sorted(plots.OKABE_ITO) == sorted(("#000000", "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2",
+                                              "#D55E00", "#CC79A7"))  # Okabe & Ito (2008), safe for colour blindness
+    fig, _ = _drawn_curves(tmp_path, monkeypatch, _curves(priors=(0.0, 1.0)))
+    for ax in fig.axes:
+        assert [line.get_color() for line in _curve_lines(ax)] == list(plots.OKABE_ITO[:2])
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend == ["action prior c = 0", "action prior c = 1", "expert", "zero action (do nothing)"]
+    zero_32 = fig.subfigs[1].axes[0]
+    np.testing.assert_allclose(_curve_lines(zero_32)[1].get_ydata() - _curve_lines(zero_32)[0].get_ydata(), 1 / 8)
+
+
+def test_learning_curves_wrap_many_groups_onto_evenly_filled_rows():
+    assert [plots._panel_grid(n) for n in (1, 2, 6, 7, 10, 11, 13)] == [
+        (1, 1), (1, 2), (1, 6), (2, 4), (2, 5), (2, 6), (3, 5)]
 
 
 def test_a_figure_drawn_again_is_the_same_file_byte_for_byte(tmp_path):

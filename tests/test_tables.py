@@ -13,8 +13,17 @@ REFS = {"expert": -4.0, "random": -44.0, "zero": -12.0, "expert_final_distance":
 
 def test_ci95_is_student_t():
     mean, half = tables.ci95(np.array([1.0, 2.0, 3.0]))
-    assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / math.sqrt(3))
+    assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / math.sqrt(3), rel=1e-4)  # t(0.975, 2) = 4.3027
     assert math.isnan(tables.ci95(np.array([5.0]))[1])
+
+
+@pytest.mark.parametrize("seeds, t975", [(2, 12.706), (3, 4.303), (4, 3.182), (5, 2.776), (6, 2.571), (7, 2.447),
+                                         (8, 2.365), (9, 2.306), (10, 2.262)])
+def test_ci95_uses_the_t_quantile_of_the_printed_tables(seeds, t975):
+    """For the seed counts the tables use, the interval's t(0.975, n − 1) is the standard table's to 3 decimals."""
+    values = np.arange(seeds, dtype=float)
+    _, half = tables.ci95(values)
+    assert round(half / (values.std(ddof=1) / math.sqrt(seeds)), 3) == t975
 
 
 def _runs(**extra):

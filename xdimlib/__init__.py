@@ -4,6 +4,19 @@ Importing the package registers the N-joint reacher with gymnasium as ``xdimlib/
 """
 
 import os
+import signal
+import sys
+
+
+def _interrupted(signum: int, frame: object) -> None:
+    print("xdim: interrupted before any work started", file=sys.stderr, flush=True)
+    os._exit(130)
+
+
+if os.path.basename(sys.argv[0]) == "xdim" or sys.argv[0] == "-m":
+    # the command line (`xdim`, `python -m xdimlib...`): Ctrl-C while torch and mujoco load is one line, status
+    # 130, not a traceback of the imports; ``cli.main`` gives Ctrl-C back to Python once they are loaded
+    signal.signal(signal.SIGINT, _interrupted)
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must be set before mujoco is imported

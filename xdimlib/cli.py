@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import re
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from .core import options
+from .core import budgets, options
 from .imitation.ail import NEGATIVES
 from .pipeline import parameters
 from .sim.shaping import VALUE_NAMES
@@ -17,6 +18,9 @@ from .sim.shaping import VALUE_NAMES
 
 class Parser(argparse.ArgumentParser):
     """argparse with one-line errors: 'xdim imitate: error: --seed must be …', status 2, no usage dump."""
+
+    def format_help(self) -> str:
+        return super().format_help().replace("``", "")  # the docstrings' reST literals, as plain text
 
     def error(self, message: str) -> None:  # type: ignore[override]
         message = re.sub(r"^argument (\S+): (?=\1)", "", message)  # a rule's message names its flag already
@@ -172,14 +176,34 @@ def _steps_note(asked: int, rollout: int, flag: str = "--steps") -> None:
         print(f"xdim: {flag} {asked:,} trains {done:,} steps (whole rollouts of {rollout:,})")
 
 
+def _experts_note(joints: list[int], budget: str, results: Path | None) -> None:
+    """Before any training: which experts a run needs that the cache does not hold, and about how long they take by
+    the rate of this machine's finished runs."""
+    from .core.budgets import get_budget, results_dir
+    from .core.progress import duration
+    from .learn.experts import DEMO_EPISODES
+    from .pipeline.runs import expert_config, expert_dir
+    from .pipeline.sweeps import cached_rate
+    missing = [j for j in joints if not (expert_dir(expert_config(j, 0, budget), results)
+                                         / f"demos-{DEMO_EPISODES}" / "demos.json").exists()]
+    if not missing:
+        return
+    steps = sum(get_budget(budget).expert_steps[j] for j in missing)
+    rate = cached_rate(results_dir(results))
+    took = f"≈ {duration(steps / rate)} at this machine's rate" if rate else "time not known: no finished runs yet"
+    other = "; add --budget quick to use the quick ones" if budget != "quick" else ""
+    bodies = ", ".join(f"{j}-joint" for j in missing)
+    print(f"xdim: no {budget}-budget {bodies} expert{'s' if len(missing) > 1 else ''} yet: training "
+          f"{'them' if len(missing) > 1 else 'it'} first ({steps:,} env steps, {took}){other}")
+
+
 def _imitate(args: argparse.Namespace) -> None:
     from .pipeline.runs import finished_imitation, imitation_dir, imitation_inputs, run_imitation
     config = _imitation_config(args)
     results = args.results
     reused = finished_imitation(config, args.budget, results) is not None
     if not reused:
-        print(f"xdim: experts and demonstrations of budget {args.budget!r} (trained where missing; "
-              f"--budget quick for the smoke budget)")
+        _experts_note(sorted({*config.source_joints, config.agent_joints}), args.budget, results)
         _steps_note(config.steps, config.ppo.batch_size)
     inputs = imitation_inputs(config, args.budget, results, wait=args.wait)
     final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
@@ -194,9 +218,10 @@ def _runs(args: argparse.Namespace) -> None:
     import pandas as pd
 
     from .pipeline.runs import catalogue
-    table = catalogue(args.results)
+    from .core.budgets import results_dir
+    table, folder = catalogue(args.results), results_dir(args.results)
     if table.empty:
-        print(f"no cached runs in {args.results or 'the results folder'}")
+        print(f"no cached runs in {folder}" + ("" if folder.exists() else " (the folder does not exist)"))
         return
     with pd.option_context("display.max_rows", None, "display.width", 200, "display.max_colwidth", 60):
         print(table.drop(columns="folder" if not args.folders else []).to_string(index=False, float_format="%.3f"))
@@ -262,7 +287,7 @@ def _add_expert_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_budget_arg(p: argparse.ArgumentParser, help: str) -> None:
-    p.add_argument("--budget", type=rule(options.budget, "--budget"), default="default", help=help)
+    p.add_argument("--budget", type=rule(budgets.budget, "--budget"), default="default", help=help)
 
 
 def _add_results_arg(p: argparse.ArgumentParser, *flags: str) -> None:
@@ -284,7 +309,9 @@ def _add_bench_args(p: argparse.ArgumentParser, steps: int | None, repeats: int)
 
 def build_parser() -> argparse.ArgumentParser:
     from .imitation.methods import method_names
+    from .core.provenance import __version__, commit
     parser = Parser(prog="xdim", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"xdim {__version__} (commit {commit()})")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     bench = sub.add_parser("bench", help="throughput benchmarks, printed as ratios measured in one run")
@@ -349,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="runs, env steps, core-hours and wall time of the pipeline at a budget, "
                                        "from throughput measured here")
-    plan.add_argument("--budget", type=rule(options.budget, "--budget"), nargs="+", default=["default", "paper"])
+    plan.add_argument("--budget", type=rule(budgets.budget, "--budget"), nargs="+", default=["default", "paper"])
     plan.add_argument("--cores", type=rule(lambda v, n: options.positive_int(v, n, 100_000), "--cores"), nargs="+",
                       default=[2, 16, 128])
     plan.set_defaults(func=_plan)
@@ -388,6 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run a command: status 0, 2 for a bad input or a damaged/locked run (one line on stderr, nothing written),
     1 for a file that cannot be written, 130 when interrupted (the run resumes from its last checkpoint)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # the imports are done: Ctrl-C is Python's again
     try:
         from .pipeline.cache import RunLockedError
         args = build_parser().parse_args(argv)
@@ -404,8 +432,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as err:
         print(f"xdim: error: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt as err:
-        print(f"xdim: {err or 'interrupted'}", file=sys.stderr)
+    except KeyboardInterrupt as err:  # a run's says where it resumes; a bare one came before any training
+        print(f"xdim: {str(err) or 'interrupted before any run started training: nothing to resume'}", file=sys.stderr)
         return 130
     return 0
 

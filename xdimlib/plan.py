@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from .core.budgets import get_budget, results_dir, seeds_for
+from .core.progress import amount, duration
 from .imitation.ail import AILConfig, AILTrainer, source_agent_share
 from .pipeline import grids
 from .sim.envs import BatchedReacherEnv
@@ -128,7 +129,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--cores", type=int, help="runs at once (--jobs)")
     p.add_argument("--raw", type=float, help="the raw rate measured at the start")
     p.add_argument("--results", help="results folder (default: $XDIM_RESULTS or results/)")
+    p.add_argument("--summary", metavar="NAME", help="print NAME's line: the runs it trained since --since, their "
+                   "env steps and --wall")
     args = p.parse_args(argv)
+    if args.summary:
+        if args.since is None or args.wall is None:
+            p.error("--summary needs --since and --wall")
+        steps, runs = moved_env_steps(args.results, args.since)
+        trained = f"{runs} run{'' if runs == 1 else 's'} trained, {amount(steps)} env steps" if runs else \
+            "every run from the cache"
+        print(f"{args.summary}: {trained}, {duration(args.wall)}")
     if args.raw_rate:
         print(f"{raw_rate():.0f}")
     if args.efficiency:

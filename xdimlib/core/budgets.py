@@ -9,6 +9,8 @@ import dataclasses
 import os
 from pathlib import Path
 
+from . import options
+
 
 @dataclasses.dataclass(frozen=True)
 class Budget:
@@ -36,6 +38,13 @@ BUDGETS = {
 }
 """quick: a smoke test of the whole pipeline; default: where the learning curves have flattened on a
 2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps."""
+
+
+def budget(value: object, name: str = "budget") -> str:
+    """The option rule of a budget's name."""
+    if value not in BUDGETS:
+        raise options.OptionError(f"{name} must be one of {', '.join(BUDGETS)}, got {value!r}")
+    return value  # type: ignore[return-value]
 
 
 def get_budget(budget: str | Budget) -> Budget:
@@ -66,7 +75,12 @@ def project_root() -> Path:
 
 def default_results_dir() -> Path:
     """``$XDIM_RESULTS`` or ``results/`` in the project root (beside the notebooks)."""
-    return Path(os.environ.get("XDIM_RESULTS", project_root() / "results"))
+    value = os.environ.get("XDIM_RESULTS")
+    if value is None:
+        return project_root() / "results"
+    if not value.strip():
+        raise options.OptionError("$XDIM_RESULTS is set but empty: unset it (results/ in the project) or name a folder")
+    return options.writable_folder(value, "$XDIM_RESULTS")  # type: ignore[return-value]
 
 
 def results_dir(results: str | Path | None = None) -> Path:

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ..sim.envs import check_num_joints
-from .budgets import BUDGETS
 
 MAX_SEED = 2**32 - 1
 """Seeds feed ``numpy.random.SeedSequence`` and torch: 0..2³² − 1."""
@@ -76,12 +75,6 @@ def jobs(value: object, name: str = "jobs") -> int | None:
 def seeds(value: object, name: str = "seeds") -> int | None:
     """Seeds per table row; None means the budget's."""
     return None if value is None else positive_int(value, name, 1000)
-
-
-def budget(value: object, name: str = "budget") -> str:
-    if value not in BUDGETS:
-        raise OptionError(f"{name} must be one of {', '.join(BUDGETS)}, got {value!r}")
-    return value  # type: ignore[return-value]
 
 
 def action_prior(value: object, name: str = "action_prior") -> float:

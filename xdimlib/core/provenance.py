@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import subprocess
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -25,3 +26,17 @@ def machine() -> dict[str, str]:
         pass  # not Linux, or no model name: the architecture stands in
     return {"cpu": cpu, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
             "platform": platform.platform()}
+
+
+def commit() -> str:
+    """The git commit of the checkout the package runs from ('<sha>', '<sha>-dirty' with uncommitted changes), or
+    'not a git checkout' (an installed copy)."""
+    checkout = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(["git", "-C", str(checkout), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(checkout), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "not a git checkout"
+    return f"{sha}-dirty" if dirty else sha

@@ -26,10 +26,18 @@ class CorruptFileError(ValueError):
 
 
 def _atomic(path: Path, write) -> None:
+    """``write(tmp)`` beside ``path``, then rename it over ``path``: a reader sees the old file or the new one. A write
+    that fails (a full disk) removes its temp file and leaves ``path`` as it was; an OSError names ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException as err:
+        tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError) and err.filename in (None, str(tmp), tmp):
+            raise OSError(err.errno, err.strerror, str(path)) from err
+        raise
 
 
 def write_json(path: str | Path, data: Any) -> None:
@@ -47,7 +55,11 @@ def read_json(path: str | Path) -> Any:
 
 
 def save_checkpoint(path: str | Path, state: dict) -> None:
-    _atomic(Path(path), lambda p: torch.save(state, p))
+    """``torch.save`` into memory, then written as any file is: its bytes do not depend on the file's name, and a full
+    disk is an OSError naming the file (torch's own writer raises a bare RuntimeError)."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    _atomic(Path(path), lambda p: p.write_bytes(buffer.getvalue()))
 
 
 def load_checkpoint(path: str | Path) -> dict:

@@ -79,7 +79,13 @@ class ExpertConfig:
     select_episodes: int = 50
     """Episodes of each selection evaluation (deterministic policy)."""
     checkpoint_every: int = 250_000
-    """Save a resumable checkpoint every this many steps (a resumed run loses at most this much)."""
+    """At most this many steps between resumable checkpoints; there is one every fifth of the run at least, so a
+    resumed run loses at most a fifth of it (saving one takes no random draws: the result is the same)."""
+
+    @property
+    def checkpoint_interval(self) -> int:
+        """The steps between checkpoints: ``checkpoint_every``, or a fifth of the run where that is less."""
+        return max(1, min(self.checkpoint_every, self.total_steps // 5))
 
     def validate(self) -> None:
         check_num_joints(self.joints, "joints")
@@ -154,7 +160,7 @@ def train_expert(config: ExpertConfig, directory: str | Path, progress: bool = T
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     trainer = ExpertTrainer(config, directory)
-    return train(trainer, directory, Schedule(config.total_steps, config.select_every, config.checkpoint_every),
+    return train(trainer, directory, Schedule(config.total_steps, config.select_every, config.checkpoint_interval),
                  trainer.finish, f"expert {config.joints} joints seed {config.seed}", progress)
 
 

@@ -3,7 +3,7 @@
 A trainer (``experts.ExpertTrainer``, ``ail.AILTrainer``) knows how to do one iteration, one
 scheduled evaluation and how to sum up; this loop owns everything around that: resuming from
 ``checkpoint.pt``, one ``metrics.csv`` row per iteration, the evaluation and checkpoint schedule,
-the progress bar, and ``final.json`` with the sha256 of every artefact it vouches for.
+the progress line (``core.progress``), and ``final.json`` with the sha256 of every artefact it vouches for.
 
 A run folder holds ``metrics.csv``, ``checkpoint.pt`` while it runs, the trainer's artefacts and,
 once finished, ``final.json`` (written last, atomically). Saving a checkpoint takes no random
@@ -21,8 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Protocol
 
-from tqdm.auto import tqdm
-
+from ..core.progress import Progress
 from ..core.storage import CorruptFileError, MetricsCSV, file_sha256, load_checkpoint, save_checkpoint, write_json
 
 
@@ -72,7 +71,7 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
 
     ``finish(directory)`` runs once training is done and returns the results and the names of the
     artefact files it vouches for; final.json holds them with ``steps``, ``env_steps``, ``wall_time_s`` and
-    ``artefacts`` (name → sha256, metrics.csv included). A checkpoint that cannot be read, or a
+    ``artefacts`` (name → sha256, metrics.csv and the cache's config.json included). A checkpoint that cannot be read, or a
     metrics file that does not match it, raises CorruptFileError naming the file. Ctrl-C raises
     RunInterrupted and a failed write RunWriteError, each saying where a rerun resumes.
     """
@@ -88,10 +87,10 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
     next_eval = schedule.next_after(trainer.steps, schedule.eval_every)
     next_ckpt = schedule.next_after(trainer.steps, schedule.checkpoint_every)
     saved = trainer.steps  # where a rerun resumes from
-    bar = tqdm(total=schedule.total_steps, initial=trainer.steps, unit="step", unit_scale=True, disable=not progress,
-               desc=desc, mininterval=2.0)
+    bar = Progress(desc, schedule.total_steps, schedule.total_steps, unit="step", enabled=progress,
+                   done=trainer.steps, steps=trainer.steps)
     board = tensorboard_writer(directory, trainer.steps)
-    start, start_env_steps = time.time(), trainer.env_steps
+    start, start_env_steps, finished = time.time(), trainer.env_steps, False
     try:
         while trainer.steps < schedule.total_steps:
             row = trainer.iterate()
@@ -107,8 +106,8 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
                 for name, value in row.items():
                     if math.isfinite(value):
                         board.add_scalar(name, value, trainer.steps)
-            bar.update(trainer.steps - bar.n)
-            bar.set_postfix(trainer.progress(row), refresh=False)
+            moved = trainer.steps - bar.done
+            bar.advance(moved, moved, ", ".join(f"{k} {v}" for k, v in trainer.progress(row).items()))
             if next_ckpt <= trainer.steps < schedule.total_steps:
                 next_ckpt += schedule.checkpoint_every
                 with _writing("checkpoint", directory, saved):
@@ -118,13 +117,15 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
             results, artefacts = finish(directory)
             final = {**results, "steps": trainer.steps, "env_steps": trainer.env_steps,
                      "wall_time_s": elapsed0 + time.time() - start,
-                     "artefacts": {name: file_sha256(directory / name) for name in [*artefacts, "metrics.csv"]}}
+                     "artefacts": {name: file_sha256(directory / name) for name in [*artefacts, "metrics.csv", *(
+                         ["config.json"] if (directory / "config.json").exists() else [])]}}
             write_json(directory / "final.json", final)
+        finished = True
     except KeyboardInterrupt:
         raise RunInterrupted(f"interrupted at step {trainer.steps:,} of {schedule.total_steps:,} ({directory}); "
                              f"rerun the same command to resume from step {saved:,}") from None
     finally:
-        bar.close()  # before any message: the bar's line ends
+        bar.close(summary=finished)  # before any message: the live line ends
         if board is not None:
             board.close()
     ckpt.unlink(missing_ok=True)  # the artefacts hold the finished state

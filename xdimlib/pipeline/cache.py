@@ -58,7 +58,14 @@ def run_lock(directory: Path, wait: bool = True) -> Iterator[None]:
     directory.parent.mkdir(parents=True, exist_ok=True)
     lock = filelock.FileLock(directory.with_name(directory.name + ".lock"))
     try:
-        lock.acquire(timeout=-1 if wait else 0)
+        try:
+            lock.acquire(timeout=0)
+        except filelock.Timeout:
+            if not wait:
+                raise
+            print(f"xdimlib: waiting for {lock.lock_file}: another process is training run {directory}; its result "
+                  "will be reused", file=sys.stderr, flush=True)
+            lock.acquire()
     except filelock.Timeout:
         raise RunLockedError(f"run {directory} is being trained by another process (lock {lock.lock_file}); "
                              "wait for it, or run again without --no-wait") from None
@@ -78,8 +85,30 @@ def move_aside(directory: Path, why: str, label: str = "corrupt", then: str = "r
     return aside
 
 
+PROVENANCE = ("schema", "xdimlib", "torch", "machine")
+"""The fields config.json records beside a run's spec: where it was made, not what it is."""
+
+
+def check_config(directory: Path) -> dict:
+    """config.json's content if its spec is the one the folder's key was made from (an edited config.json, or
+    another run's, is not)."""
+    path = directory / "config.json"
+    if not path.exists():
+        raise CorruptFileError(f"{path} is missing")
+    config = read_json(path)
+    if not isinstance(config, dict):
+        raise CorruptFileError(f"{path} holds a {type(config).__name__}, not an object")
+    key = run_key({k: v for k, v in config.items() if k not in PROVENANCE})
+    if config.get("schema") != RESULTS_SCHEMA or not directory.name.endswith(f"-{key}"):
+        raise CorruptFileError(f"{path} does not describe the run of this folder (its spec hashes to {key}): "
+                               f"edited, or another run's")
+    return config
+
+
 def check_final(directory: Path, final: object, fields: Fields) -> dict:
-    """final.json's content if it has every field of ``fields`` with its type and its artefacts match."""
+    """final.json's content if it has every field of ``fields`` with its type, its artefacts match and config.json
+    describes the run the folder's key names."""
+    check_config(directory)
     path = directory / "final.json"
     if not isinstance(final, dict):
         raise CorruptFileError(f"{path} holds a {type(final).__name__}, not an object")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core import options
+from ..core import budgets, options
 from ..core.options import OptionError
 from ..imitation.methods import parse_method
 
@@ -19,7 +19,7 @@ def method(value: object, name: str = "method") -> str:
         raise OptionError(f"{name}: {err}") from None
 
 
-NOTEBOOK_RULES = {"budget": options.budget, "seeds": options.seeds, "jobs": options.jobs,
+NOTEBOOK_RULES = {"budget": budgets.budget, "seeds": options.seeds, "jobs": options.jobs,
                   "results_dir": options.writable_folder, "figures_dir": options.writable_folder,
                   "action_priors": options.action_priors, "action_prior": options.action_prior,
                   "best_action_prior": options.action_prior, "best_method": method, "joints": options.joints_list,
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.budget is not None:
-            options.budget(args.budget, "--budget")
+            budgets.budget(args.budget, "--budget")
         if args.jobs is not None:
             options.jobs(args.jobs, "--jobs")
         if args.seeds is not None:

@@ -255,8 +255,16 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
 # --- the policies and the catalogue of cached runs ---------------------------------------------------------
 
 
+def verified_folder(folder: Path) -> dict:
+    """A finished run folder's final.json, checked as the cache checks it (every field, every artefact's sha256,
+    config.json), so that what is read from it is the run its key names; CorruptFileError otherwise."""
+    fields = EXPERT_FIELDS if (folder / "best.pt").exists() else IMITATION_FIELDS
+    return check_final(folder, read_json(folder / "final.json"), fields)
+
+
 def _imitation_policy(run: Path) -> tuple[Agent, dict]:
     """TA's final policy of a finished imitation run folder, and the run's config (config.json's ``ail``)."""
+    verified_folder(run)
     config = read_json(run / "config.json")["ail"]
     joints = int(config["agent_joints"])
     agent = Agent(StateLayout(joints).dim, joints, PPOConfig(**config["ppo"]).hidden)
@@ -272,6 +280,7 @@ def stored_policy(folder: str | Path) -> tuple[Agent, int, str]:
     (``final.pt``); with its number of joints and what it is ('expert' or 'ta')."""
     folder = Path(folder)
     if (folder / "final.json").exists() and (folder / "best.pt").exists():
+        verified_folder(folder)
         agent = load_expert(folder)
         return agent, agent.log_std.shape[0], "expert"
     if (folder / "final.json").exists() and (folder / "final.pt").exists():
@@ -293,6 +302,7 @@ def imitation_policies(run: str | Path) -> tuple[Agent, Agent, dict]:
 def imitation_discriminator(run: str | Path) -> Discriminator:
     """A finished imitation run's discriminator as it ended, its feature extractor included."""
     run = Path(run)
+    verified_folder(run)
     config = AILConfig.from_dict(read_json(run / "config.json")["ail"])
     se = load_demos(source_expert_dir(run) / f"demos-{DEMO_EPISODES}")
     disc = Discriminator(config, {config.expert_joints: se.obs})
@@ -311,8 +321,8 @@ def source_expert_dir(run: str | Path) -> Path:
 
 
 def catalogue(results: str | Path | None = None) -> pd.DataFrame:
-    """Every cached run folder: kind, method, bodies, steps, seed, status and (finished imitation runs) r_z and the
-    final distance. Status: finished (final.json verified), damaged (final.json does not verify), partial (no
+    """Every cached run folder: kind, method, bodies, steps, seed, the settings that tell imitation runs apart
+    (``OPTIONS``), status and (finished imitation runs) r_z and the final distance. Status: finished (final.json verified), damaged (final.json does not verify), partial (no
     final.json yet: the step of its last metrics row), or set aside (a ``.corrupt-N`` / ``.restarted-N`` folder)."""
     results, rows = results_dir(results), []
     for kind, fields in (("experts", EXPERT_FIELDS), ("imitation", IMITATION_FIELDS)):
@@ -323,7 +333,7 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
                    "bodies": (f"{config['expert_joints']} → {config['agent_joints']}" if "agent_joints" in config
                               else str(config.get("joints", "?"))),
                    "steps": config.get("steps", config.get("total_steps")), "seed": config.get("seed"),
-                   "r_z": float("nan"), "final_distance": float("nan")}
+                   **_options(config), "r_z": float("nan"), "final_distance": float("nan")}
             if ".corrupt-" in folder.name or ".restarted-" in folder.name:
                 row["status"] = "set aside"
             elif (folder / "final.json").exists():
@@ -341,5 +351,18 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
                 except (FileNotFoundError, CorruptFileError):
                     row["status"] = "partial (no metrics)"
             rows.append(row)
-    return pd.DataFrame(rows, columns=["kind", "folder", "method", "bodies", "steps", "seed", "status", "r_z",
-                                       "final_distance"])
+    return pd.DataFrame(rows, columns=["kind", "folder", "method", "bodies", "steps", "seed", *OPTIONS, "status",
+                                       "r_z", "final_distance"])
+
+
+OPTIONS = ("action_prior", "negatives", "insert", "attention")
+"""The catalogue's columns of the settings that tell two imitation runs of one method and bodies apart."""
+
+
+def _options(config: dict) -> dict[str, object]:
+    """An imitation run's settings beside its method (empty cells for an expert)."""
+    if "agent_joints" not in config:
+        return dict.fromkeys(OPTIONS, "")
+    return {"action_prior": config.get("action_prior"), "negatives": config.get("negatives"),
+            "insert": f"slot {config.get('insert_slot')}, v {config.get('insert_value')}",
+            "attention": "on" if config.get("attention") else "off"}

@@ -1,4 +1,4 @@
-"""Sweeps: many cached runs over any ``concurrent.futures.Executor``, experts first, one progress bar.
+"""Sweeps: many cached runs over any ``concurrent.futures.Executor``, experts first, one progress line.
 
 Runs are pure functions of their config that write only their own (locked) folder, so a sweep can
 hand them to a local process pool (the default), a thread pool, or a Dask cluster. Each job is
@@ -10,19 +10,20 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from collections.abc import Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+import statistics
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
 
 import pandas as pd
 import torch
-from tqdm.auto import tqdm
 
 from ..core import options
 from ..core.budgets import Budget, get_budget, results_dir
-from ..core.storage import read_json
-from ..imitation.ail import AILConfig
+from ..core.progress import LIVE_REFRESH_S, Progress
+from ..core.storage import CorruptFileError, read_json
+from ..imitation.ail import AILConfig, source_agent_share
 from ..learn.evaluate import baselines
 from ..learn.experts import DEMO_EPISODES, ExpertConfig
 from .runs import expert_config, expert_dir, finished_imitation, get_demos, get_expert, imitation_inputs, run_imitation
@@ -74,24 +75,55 @@ def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:
     return (directory / "final.json").exists() and (directory / f"demos-{DEMO_EPISODES}" / "demos.json").exists()
 
 
-def execute(phases: list[list[tuple]], jobs: int, executor: Executor | None, desc: str) -> None:
-    """Run (function, args) tasks phase by phase on ``executor`` (default: a spawn process pool), one progress bar.
+Task = tuple[Callable, tuple, int]
+"""A job of a sweep: (function, arguments, the env steps it will take)."""
 
-    Nothing starts when there is nothing to do, so a finished sweep costs no worker start-up.
-    """
+
+def cached_rate(results: str | Path) -> float | None:
+    """Env steps per second of one worker on this machine: the median over the finished runs in a results folder
+    (their final.json's env steps over wall time); None where there are none."""
+    rates = []
+    for path in sorted(Path(results).glob("*/*/final.json"))[-200:]:
+        try:
+            final = read_json(path)
+            rates.append(float(final.get("env_steps", final["steps"])) / float(final["wall_time_s"]))
+        except (CorruptFileError, KeyError, TypeError, ValueError, ZeroDivisionError):
+            continue
+    return statistics.median(rates) if rates else None
+
+
+def execute(phases: list[list[Task]], jobs: int, executor: Executor | None, desc: str,
+            prior: float | None = None) -> None:
+    """Run (function, args, env steps) tasks phase by phase on ``executor`` (default: a spawn process pool), with one
+    progress line: runs and env steps done, time taken and left (``prior``: the env steps per second of the whole
+    pool before any run finishes). Nothing starts when there is nothing to do, so a finished sweep costs no worker
+    start-up."""
     total = sum(map(len, phases))
     if total == 0:
         return
     pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    progress = Progress(desc, total, sum(steps for phase in phases for *_, steps in phase), prior=prior)
+    finished = False
     try:
-        with tqdm(total=total, desc=desc, unit="run") as bar:
-            for phase in phases:
-                for f in as_completed([pool.submit(fn, *args) for fn, args in phase]):
+        for phase in phases:
+            pending: dict[Future, int] = {pool.submit(fn, *args): steps for fn, args, steps in phase}
+            while pending:
+                done, _ = wait(pending, timeout=LIVE_REFRESH_S, return_when=FIRST_COMPLETED)
+                for f in done:
                     f.result()
-                    bar.update()
+                    progress.advance(1, pending.pop(f))
+                progress.tick()
+        finished = True
     finally:
+        progress.close(summary=finished)
         if executor is None:
-            pool.shutdown()
+            pool.shutdown(cancel_futures=True)
+
+
+def _prior(results: str | Path, jobs: int) -> float | None:
+    """The pool's env steps per second by the cached runs: one worker's rate times the workers."""
+    rate = cached_rate(results)
+    return None if rate is None else rate * jobs
 
 
 def _jobs(jobs: int | None) -> int:
@@ -112,10 +144,10 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
     experts = [j for j in sorted({j for c in configs for j in (*c.source_joints, c.agent_joints)})
                if not _demos_ready(expert_config(j, 0, budget), results)]
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
-    phases = [[(_expert_job, (expert_config(j, 0, budget), results)) for j in experts],
-              [(_imitation_job, (c, budget, results)) for c in todo]]
+    phases = [[(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in experts],
+              [(_imitation_job, (c, budget, results), round(c.steps * (1 + source_agent_share(c)))) for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
-        execute(phases, jobs, executor or cluster, f"sweep ({budget.name})")
+        execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
 
 
@@ -123,10 +155,10 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
                   jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None) -> pd.DataFrame:
     """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
-    phase = [(_expert_job, (expert_config(j, 0, budget), results)) for j in joints
+    phase = [(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in joints
              if not _demos_ready(expert_config(j, 0, budget), results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
-        execute([phase], jobs, executor or cluster, f"experts ({budget.name})")
+        execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
     rows = []
     for j in joints:
         directory, final = get_expert(expert_config(j, 0, budget), results, progress=False)

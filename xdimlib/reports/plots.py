@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
 from PIL import Image as PILImage  # noqa: E402
 
 from ..core.provenance import __version__  # noqa: E402
@@ -128,34 +132,100 @@ def curve_label(key: dict) -> str:
     return ", ".join(parts + [f"{k} {v}" for k, v in key.items() if k not in ("method", "expert_joints", "agent_joints")])
 
 
+OKABE_ITO = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
+"""Okabe and Ito's colour-blind-safe palette (blue, vermillion, bluish green, reddish purple, orange, sky blue, yellow,
+black), in the order the learning curves take it: one colour per action prior."""
+
+CURVE_QUANTITIES = (("ratio_random", "imitation ratio, eq. (15), random baseline (the paper's)"),
+                    ("ratio_zero", "imitation ratio r_z, zero-action baseline"),
+                    ("ta_eval_final_distance", "final distance to the target"))
+"""The learning curves' quantities, one block of panels each: the metrics column and the block's title."""
+
+MAX_PANEL_COLUMNS = 6
+"""The most panels side by side in a block of the learning curves (more groups wrap onto further rows)."""
+
+REFERENCE_LINES = {"expert": ":", "zero action (do nothing)": "--"}
+"""The line style of each reference level the learning curves draw (in grey, under the curves)."""
+
+
+def _with_ratios(curves: pd.DataFrame) -> pd.DataFrame:
+    """TA's evaluations with both imitation ratios, and ``zero_level``: where the zero-action policy sits on the
+    random-baseline ratio."""
+    df = curves.dropna(subset=["ta_eval_return"]).copy()
+    span = df["ref_expert"] - df["ref_random"]
+    df["ratio_random"] = (df["ta_eval_return"] - df["ref_random"]) / span
+    df["ratio_zero"] = (df["ta_eval_return"] - df["ref_zero"]) / (df["ref_expert"] - df["ref_zero"])
+    df["zero_level"] = (df["ref_zero"] - df["ref_random"]) / span
+    return df
+
+
+def _reference_levels(group: pd.DataFrame, column: str) -> list[tuple[float, str]]:
+    """(level, line style) of the expert and of the zero-action policy on ``column``; none on the distance. On the
+    random-baseline ratio the zero-action level depends on the body, so a group over several joint pairs gets the mean
+    of theirs, as its curve is the mean of theirs."""
+    expert, zero = REFERENCE_LINES.values()
+    if column == "ratio_random":
+        return [(1.0, expert), (float(group["zero_level"].mean()), zero)]
+    if column == "ratio_zero":
+        return [(1.0, expert), (0.0, zero)]
+    return []
+
+
+def _curve_panel(ax: plt.Axes, group: pd.DataFrame, column: str, priors: list[float]) -> None:
+    """One group's ``column`` over env steps, a curve per action prior (mean over seeds, band = min–max), on the
+    expert's and the zero-action policy's levels."""
+    for level, style in _reference_levels(group, column):
+        ax.axhline(level, color="0.45", lw=0.9, ls=style)
+    for prior, part in group.groupby("action_prior"):
+        colour = OKABE_ITO[priors.index(prior) % len(OKABE_ITO)]
+        s = part.groupby("step")[column]
+        mean, lo, hi = s.mean(), s.min(), s.max()
+        ax.plot(mean.index, mean.values, color=colour, lw=1.6)
+        ax.fill_between(mean.index, lo.values, hi.values, color=colour, alpha=0.2, lw=0)
+    ax.grid(alpha=0.3)
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 200k, 1M: no '1e6' above every small panel
+
+
+def _panel_grid(n: int) -> tuple[int, int]:
+    """(rows, columns) for ``n`` panels: at most :data:`MAX_PANEL_COLUMNS` a row, the rows as evenly filled as can
+    be."""
+    rows = math.ceil(n / MAX_PANEL_COLUMNS)
+    return rows, math.ceil(n / rows)
+
+
+def _curve_legend(priors: list[float]) -> list[Line2D]:
+    """The legend the panels share: the colour of each action prior, the style of each reference level."""
+    return ([Line2D([], [], color=OKABE_ITO[i % len(OKABE_ITO)], lw=1.6, label=f"action prior c = {prior:g}")
+             for i, prior in enumerate(priors)]
+            + [Line2D([], [], color="0.45", lw=0.9, ls=style, label=label) for label, style in REFERENCE_LINES.items()])
+
+
 def learning_curves(curves: pd.DataFrame, out_dir: str | Path, notebook: str, budget: str,
                     name: str = "learning_curves", by: tuple[str, ...] = ("method",)) -> list[Path]:
-    """Imitation ratio (random and zero-action baselines) of TA's evaluations over env steps, one curve per group
-    of runs sharing ``by`` (mean over seeds, band = min–max), one row of panels per action prior."""
-    df = curves.dropna(subset=["ta_eval_return"]).copy()
-    df["ratio_random"] = (df["ta_eval_return"] - df["ref_random"]) / (df["ref_expert"] - df["ref_random"])
-    df["ratio_zero"] = (df["ta_eval_return"] - df["ref_zero"]) / (df["ref_expert"] - df["ref_zero"])
+    """Imitation ratio (random and zero-action baselines) and final distance of TA's evaluations over env steps, as
+    small multiples: a block of panels per quantity, in it one panel per group of runs sharing ``by`` (titled with
+    :func:`curve_label`; all panels of a block on the same axes), in each panel a curve per action prior (mean over
+    seeds, band = min–max) in :data:`OKABE_ITO` colours."""
+    df = _with_ratios(curves)
     priors = sorted(df["action_prior"].unique())
-    fig, axes = plt.subplots(len(priors), 3, figsize=(15, 4 * len(priors)), squeeze=False)
-    cmap = plt.get_cmap("tab20")
-    for row, prior in zip(axes, priors):
-        part = df[df["action_prior"] == prior]
-        for i, (key, g) in enumerate(part.groupby(list(by), sort=False)):
-            label = curve_label(dict(zip(by, key if isinstance(key, tuple) else (key,))))
-            for ax, col in zip(row, ("ratio_random", "ratio_zero", "ta_eval_final_distance")):
-                s = g.groupby("step")[col]
-                mean, lo, hi = s.mean(), s.min(), s.max()
-                ax.plot(mean.index, mean.values, color=cmap(i % 20), label=label)
-                ax.fill_between(mean.index, lo.values, hi.values, color=cmap(i % 20), alpha=0.15)
-        for ax, label in zip(row, ("imitation ratio (random baseline)", "imitation ratio (zero-action baseline)",
-                                   "final distance")):
-            ax.set(xlabel="env steps per agent", ylabel=label, title=f"{label}, action prior c = {prior:g}")
-            ax.grid(alpha=0.3)
-        row[1].axhline(0, color="0.5", lw=0.8)
-        row[0].axhline(1, color="0.5", lw=0.8, ls=":")
-    fig.tight_layout()
-    for row in axes:  # beside the panels, after the layout (which would shrink them to fit it); the save keeps it
-        row[2].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
+    groups = [(curve_label(dict(zip(by, key if isinstance(key, tuple) else (key,)))), g)
+              for key, g in df.groupby(list(by), sort=False)]
+    rows, cols = _panel_grid(len(groups))
+    width, height = 2.8 * cols, 2.3 * rows * len(CURVE_QUANTITIES) + 0.8
+    fig = plt.figure(figsize=(width, height), layout="constrained")
+    fig.get_layout_engine().set(rect=(0, 0.25 / height, 1, 1 - 0.25 / height))  # room for the caption below
+    for sub, (column, quantity) in zip(fig.subfigures(len(CURVE_QUANTITIES), 1), CURVE_QUANTITIES):
+        axes = sub.subplots(rows, cols, squeeze=False, sharex=True, sharey=True).ravel()
+        for i, (ax, (label, g)) in enumerate(zip(axes, groups)):
+            _curve_panel(ax, g, column, priors)
+            ax.set_title(textwrap.fill(label, 36), fontsize=8)
+            ax.tick_params(labelsize=7, labelbottom=i + cols >= len(groups))  # x ticks under each column's last
+        for ax in axes[len(groups):]:
+            ax.remove()
+        sub.suptitle(quantity, fontsize=10, fontweight="bold")
+        sub.supxlabel("env steps per agent", fontsize=8)
+    fig.legend(handles=_curve_legend(priors), loc="outside upper center", ncol=len(priors) + len(REFERENCE_LINES),
+               fontsize=8, frameon=False)
     return save_figure(fig, out_dir, name, f"generated by notebooks/{notebook}.ipynb, budget '{budget}', "
                  f"xdimlib {__version__}; mean over seeds, band = min–max; {int(np.nanmax(df['seed'])) + 1} seed(s); "
                  "each point: 20 deterministic episodes on the selection targets, ratios against the 100-episode "

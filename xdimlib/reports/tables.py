@@ -12,15 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from ..core.provenance import __version__
 from ..imitation.methods import adversarial, method_label
 from ..pipeline.runs import safe_ratio
-
-# Student's t quantile t(0.975, df) for df = 1..30 (standard table values); 1.96 beyond.
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042]
 
 PAPER_TABLE1 = {  # method: (cumulative reward, imitation rate %)
     "expert": (-4.29, 100.0), "random": (-43.8, 0.0), "gail+cca": (-29.20, 37.0), "airl+cca": (-22.46, 54.0),
@@ -42,7 +38,7 @@ def ci95(values: np.ndarray) -> tuple[float, float]:
         return float("nan"), float("nan")
     if len(v) == 1:
         return float(v[0]), float("nan")
-    t = _T975[len(v) - 2] if len(v) - 1 <= len(_T975) else 1.96
+    t = stats.t.ppf(0.975, len(v) - 1)
     return float(v.mean()), float(t * v.std(ddof=1) / math.sqrt(len(v)))
 
 

@@ -275,7 +275,11 @@ class ReacherEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, num_joints: int = 2, render_mode: str | None = None, width: int = 480, height: int = 480):
+    def __init__(self, num_joints: int = 2, render_mode: str | None = None, width: int = 480, height: int = 480,
+                 **unknown: object):
+        if unknown:  # gym.make passes its keywords through: name the ones this env takes
+            raise TypeError(f"xdimlib/Reacher-v0 takes no keyword {', '.join(map(repr, unknown))}; its keywords are "
+                            f"num_joints (2..{MAX_JOINTS}), render_mode (None or 'rgb_array'), width, height")
         self.num_joints = check_num_joints(num_joints)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
