@@ -3,7 +3,10 @@ Ctrl-C or a failed write says how to resume, and resumes to the uninterrupted re
 
 import errno
 import json
+import signal
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -230,3 +233,118 @@ def test_a_full_disk_is_named_and_the_run_resumes_to_the_same_result(tiny_copy, 
     final, metrics = _run_files(tiny_copy)
     assert final == reference[0]
     assert _strip_throughput(metrics) == _strip_throughput(reference[1])
+
+
+def _disk_usage(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+@pytest.mark.slow
+def test_a_really_full_disk_is_named_removes_its_temp_file_and_the_rerun_resumes(tiny_results, reference, tmp_path,
+                                                                                  capsys):
+    """The results folder on a tmpfs with room for the experts, the run's config and metrics but not its first
+    checkpoint: one line naming the file and the run's folder, status 1, no temp file left, the experts untouched;
+    given room, the same command ends where an uninterrupted run does."""
+    import shutil
+    mount = tmp_path / "small"
+    mount.mkdir()
+    need = _disk_usage(tiny_results) + 64 * 1024  # the experts, config.json and a few metrics rows; no checkpoint
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={need}", "tmpfs", str(mount)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root); the injected ENOSPC tests cover the same paths")
+    try:
+        results = Path(shutil.copytree(tiny_results, mount / "results"))
+        experts = {p: p.read_bytes() for p in (results / "experts").rglob("*") if p.is_file()}
+        assert cli.main(_imitate(results)) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len([line for line in err if line.startswith("xdim:")]) == 1, err
+        assert "No space left on device" in err[-1] and str(results / "imitation") in err[-1], err[-1]
+        assert not list(results.rglob("*.tmp")), "a temp file was left on the full disk"
+        assert {p: p.read_bytes() for p in (results / "experts").rglob("*") if p.is_file()} == experts
+        subprocess.run(["mount", "-o", "remount,size=64m", str(mount)], check=True)
+        assert cli.main(_imitate(results)) == 0
+        final, metrics = _run_files(results)
+        assert final == reference[0]
+        assert _strip_throughput(metrics) == _strip_throughput(reference[1])
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True)
+
+
+@pytest.mark.parametrize("written", [".checkpoint.pt.tmp", ".final.json.tmp", ".config.json.tmp"])
+def test_enospc_at_the_writer_names_the_file_and_leaves_no_temp_file(tiny_copy, reference, monkeypatch, capsys,
+                                                                     written):
+    """ENOSPC where the bytes of a checkpoint, final.json or a new run's config.json reach the disk: one line naming
+    the file (in the run's folder), status 1, no temp file; the rerun ends where an uninterrupted run does."""
+    real_bytes, real_text = Path.write_bytes, Path.write_text
+
+    def full(real):
+        def write(self, data, *args, **kwargs):
+            if self.name == written:
+                real(self, data[: len(data) // 2], *args, **kwargs)  # part of it lands, then the disk is full
+                raise OSError(errno.ENOSPC, "No space left on device")
+            return real(self, data, *args, **kwargs)
+        return write
+
+    monkeypatch.setattr(Path, "write_bytes", full(real_bytes))
+    monkeypatch.setattr(Path, "write_text", full(real_text))
+    assert cli.main(_imitate(tiny_copy)) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len([line for line in err if line.startswith("xdim:")]) == 1, err
+    assert "No space left on device" in err[-1] and written.strip(".").removesuffix(".tmp") in err[-1], err[-1]
+    assert str(tiny_copy / "imitation") in err[-1]
+    assert not list(tiny_copy.rglob("*.tmp"))
+    monkeypatch.undo()
+    assert cli.main(_imitate(tiny_copy)) == 0
+    final, metrics = _run_files(tiny_copy)
+    assert final == reference[0]
+    assert _strip_throughput(metrics) == _strip_throughput(reference[1])
+
+
+def test_an_edited_config_json_is_named_and_the_run_redone(tiny_copy, reference, capsys):
+    """A finished run whose config.json says another method or body is not reused, listed, or scored: every reader
+    names the file, the cache moves the folder aside and trains the run again."""
+    assert cli.main(_imitate(tiny_copy)) == 0
+    run = next(p for p in (tiny_copy / "imitation").iterdir() if p.is_dir())
+    config = json.loads((run / "config.json").read_text())
+    config["ail"]["agent_joints"] = 4
+    (run / "config.json").write_text(json.dumps(config))
+    capsys.readouterr()
+    assert cli.main(["runs", "--results", str(tiny_copy)]) == 0
+    assert "damaged" in capsys.readouterr().out
+    assert cli.main(["evaluate", str(run)]) == 2
+    assert f"{run / 'config.json'} does not describe the run of this folder" in capsys.readouterr().err
+    assert cli.main(_imitate(tiny_copy)) == 0
+    err = capsys.readouterr().err
+    assert f"{run / 'config.json'} does not describe the run of this folder" in err and "moved" in err
+    assert run.with_name(run.name + ".corrupt-1").exists()
+    assert _run_files(tiny_copy)[0] == reference[0]
+
+
+def test_another_runs_final_pt_is_refused_by_evaluate_and_render(tiny_copy, capsys):
+    """With a valid final.pt of another run copied into a finished run's folder, evaluate and render name the file
+    and score nothing."""
+    folders = []
+    for seed in ("0", "1"):
+        assert cli.main([*_imitate(tiny_copy), "--seed", seed, "--steps", "3200"]) == 0
+    folders = sorted(p for p in (tiny_copy / "imitation").iterdir() if p.is_dir())
+    (folders[0] / "final.pt").write_bytes((folders[1] / "final.pt").read_bytes())
+    capsys.readouterr()
+    for command in (["evaluate", str(folders[0])], ["render", str(folders[0]), "--out", str(tiny_copy / "v.gif")]):
+        assert cli.main(command) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"{folders[0] / 'final.pt'} does not match the sha256" in err, err
+    assert not (tiny_copy / "v.gif").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("after_s", [0.5, 3.0])
+def test_ctrl_c_while_the_command_starts_is_one_line_and_status_130(tmp_path, after_s):
+    """SIGINT 0.5 s and 3 s after `xdim` starts (while torch and mujoco load, or before any run trains)."""
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("xdim")), "imitate", "--budget", "quick", "--out",
+                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("xdim: interrupted"), err

@@ -294,3 +294,40 @@ def test_a_sigkilled_run_resumes_to_the_uninterrupted_result(reference, tmp_path
         del result["wall_time_s"], result["artefacts"]["metrics.csv"]
     assert final == expected  # every score, the steps, and final.pt's sha256
     _assert_same_tensors(load_checkpoint(resumed / "final.pt"), load_checkpoint(reference.directory / "final.pt"))
+
+
+def _expert_files(results: Path) -> dict[str, str]:
+    """The sha256 of every checkpoint file of the one expert run in a results folder, by name."""
+    import hashlib
+    run = next(p for p in (results / "experts").iterdir() if p.is_dir())
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(run.glob("*.pt"))}
+
+
+def test_ctrl_c_during_expert_training_loses_at_most_a_fifth_and_resumes_to_the_same_bytes(tmp_path):
+    """A quick expert interrupted by SIGINT once it has trained past its first checkpoint: the step it stopped at
+    less the step it resumes from is at most a fifth of the run, and the resumed run's checkpoint files are an
+    uninterrupted run's, byte for byte."""
+    import re
+    import signal
+
+    xdim = str(Path(sys.executable).with_name("xdim"))
+    command = ["train-expert", "--joints", "2", "--budget", "quick", "--steps", "51200"]
+    alone = tmp_path / "alone"
+    subprocess.run([xdim, *command, "--results", str(alone)], check=True, capture_output=True, timeout=900)
+    stopped = tmp_path / "stopped"
+    proc = subprocess.Popen([xdim, *command, "--results", str(stopped)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    metrics = None
+    while metrics is None or len(metrics.read_text().splitlines()) < 6:  # the header and five rows: 16,000 steps
+        assert proc.poll() is None, proc.communicate()
+        metrics = next(stopped.glob("experts/*/metrics.csv"), None)
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    said = re.search(r"interrupted at step ([\d,]+) of ([\d,]+) .*resume from step ([\d,]+)", err)
+    assert said, err
+    at, total, resume = (int(g.replace(",", "")) for g in said.groups())
+    assert resume > 0 and at - resume <= total / 5, (at, resume, total)
+    subprocess.run([xdim, *command, "--results", str(stopped)], check=True, capture_output=True, timeout=900)
+    assert _expert_files(stopped) == _expert_files(alone)

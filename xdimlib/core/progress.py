@@ -60,15 +60,17 @@ class Progress:
         self.enabled, self.note, self.printed = enabled, "", False
         self.live = sys.stderr.isatty() if live is None else live
         self.start = self.last_line = time.monotonic()
-        self.last_fraction = self.fraction()
+        self.last_tenth = self.tenth()
         self.interval = line_interval()
         self.bar = (tqdm(total=total, initial=done, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True,
                          unit_scale=unit == "step", bar_format="{desc}: {n_fmt}/{total_fmt} {unit}s |{bar}| "
                          "{elapsed} {postfix}") if enabled and self.live else None)
         self.tick()
 
-    def fraction(self) -> float:
-        return self.steps / self.total_steps if self.total_steps else self.done / max(self.total, 1)
+    def tenth(self) -> int:
+        """How many tenths of the work are done (by env steps, or by items where there are none)."""
+        fraction = self.steps / self.total_steps if self.total_steps else self.done / max(self.total, 1)
+        return int(fraction * 10 + 1e-9)
 
     def left_s(self) -> float | None:
         """Seconds left by the rate measured here, else by the prior; None while neither is known."""
@@ -106,11 +108,11 @@ class Progress:
                                                          else "time left: measuring")
                                      + (f", {self.note}" if self.note else ""))
             return
-        now, fraction = time.monotonic(), self.fraction()
-        if self.done < self.total and (not self.printed or fraction >= self.last_fraction + 0.1
+        now, tenth = time.monotonic(), self.tenth()
+        if self.done < self.total and (not self.printed or tenth > self.last_tenth
                                        or now - self.last_line >= self.interval):
             print(f"{self.desc}: {self.status()}", flush=True)
-            self.last_line, self.last_fraction, self.printed = now, fraction, True
+            self.last_line, self.last_tenth, self.printed = now, tenth, True
 
     def close(self, summary: bool = True) -> None:
         """The closing line: what was done and how long it took (without ``summary``, as when interrupted, the live

@@ -363,6 +363,6 @@ def _options(config: dict) -> dict[str, object]:
     """An imitation run's settings beside its method (empty cells for an expert)."""
     if "agent_joints" not in config:
         return dict.fromkeys(OPTIONS, "")
-    return {"action_prior": config.get("action_prior"), "negatives": config.get("negatives"),
+    return {"action_prior": f"{config.get('action_prior'):g}", "negatives": config.get("negatives"),
             "insert": f"slot {config.get('insert_slot')}, v {config.get('insert_value')}",
             "attention": "on" if config.get("attention") else "off"}
