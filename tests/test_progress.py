@@ -30,7 +30,7 @@ def test_plain_lines_come_at_the_start_each_tenth_and_each_interval_then_a_closi
     assert lines[1] == "sweep (quick): 2/20 runs, 200k/2.0M env steps, 2 s, about 18 s left"  # a tenth, at its rate
     assert len(lines) == 1 + 9 + 1 + 1  # the start, each tenth but the last, the quiet minutes, the close
     assert lines[6] == "sweep (quick): 11/20 runs, 1.1M/2.0M env steps, 2 min 11 s, about 1 min 47 s left"
-    assert lines[-1] == "sweep (quick): 20/20 runs, 2.0M env steps, 2 min 20 s"
+    assert lines[-1] == "sweep (quick): 20/20 runs, 2.0M/2.0M env steps, 2 min 20 s"
 
 
 def test_the_prior_rate_gives_the_time_left_until_a_run_finishes(clock, capsys):
