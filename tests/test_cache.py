@@ -222,6 +222,8 @@ def test_two_processes_on_one_config_train_it_once(tiny_copy):
              for _ in range(2)]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [o[1][-500:] for o in outs]
+    waited = [o[1] for o in outs if "xdimlib: waiting for" in o[1]]
+    assert len(waited) == 1 and "another process is training run" in waited[0]  # the second said it waits
     first, second = (json.loads(o[0].strip().splitlines()[-1]) for o in outs)
     assert first == second  # the same wall time: one trained, the other reused its result
     # one header, every step once (two writers would interleave rows, which read_metrics refuses)

@@ -40,8 +40,9 @@ def test_imitate_runs_reuses_and_refuses_to_wait(tiny_copy, capsys):
     assert f"run: {directory}" in out and "imitation ratio" in out and (directory / "final.json").exists()
     assert "budget 'tiny'" in out and "--steps 3,200" not in out  # 3200 steps are whole rollouts
     assert main(argv) == 0
-    again = capsys.readouterr().out  # reused from the cache, and said so
-    assert again.startswith(f"run: {directory} (reused from the cache)\n") and again.endswith(out.split("\n", 2)[-1])
+    again = capsys.readouterr().out  # reused from the cache, and said so: no training, the same scores
+    assert again.startswith(f"run: {directory} (reused from the cache)\n")
+    assert again.splitlines()[-1] == out.splitlines()[-1] and "steps, " not in again
     other = argv[:-4] + ["--steps", "6400", "--out", str(tiny_copy), "--no-wait"]
     held = runs.imitation_dir(imitation_config(TINY_BUDGET, "gail+common", steps=6400), TINY_BUDGET, tiny_copy)
     with run_lock(held):
@@ -109,3 +110,52 @@ def test_tensorboard_logs_every_metrics_row_when_asked(tiny_copy, tmp_path, monk
     assert [e.step for e in logged] == [int(r["step"]) for r in rows]
     assert [e.value for e in logged] == pytest.approx([r["ta_return"] for r in rows], rel=1e-6)
     assert "ta_eval_return" in events.Tags()["scalars"]
+
+
+def test_version_names_the_version_and_the_commit(capsys):
+    from xdimlib.core.provenance import __version__
+    assert main(["--version"]) == 0
+    out = capsys.readouterr().out.strip()
+    assert out.startswith(f"xdim {__version__} (commit ") and out.endswith(")")
+    assert out != f"xdim {__version__} (commit )"
+
+
+def test_help_prints_plain_text_not_rest_literals(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "``" not in out and "The xdim command line (also python -m xdimlib)." in out
+
+
+@pytest.mark.parametrize("value, words", [("", "$XDIM_RESULTS is set but empty"),
+                                          ("{file}", "$XDIM_RESULTS: {file} is a file, not a folder")])
+def test_the_results_variable_is_checked_as_its_flag_is(tmp_path, monkeypatch, capsys, value, words):
+    file = tmp_path / "a-file"
+    file.write_text("")
+    monkeypatch.setenv("XDIM_RESULTS", value.format(file=file))
+    assert main(["runs"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words.format(file=file) in err
+
+
+def test_runs_names_a_missing_folder_and_shows_what_tells_two_runs_apart(tiny_copy, tmp_path, capsys):
+    assert main(["runs", "--results", str(tmp_path / "nowhere")]) == 0
+    assert f"no cached runs in {tmp_path / 'nowhere'} (the folder does not exist)" in capsys.readouterr().out
+    for prior in ("0", "1"):
+        assert main(["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--steps", "800",
+                     "--action-prior", prior, "--out", str(tiny_copy)]) == 0
+    capsys.readouterr()
+    assert main(["runs", "--results", str(tiny_copy)]) == 0
+    lines = [line.split() for line in capsys.readouterr().out.splitlines() if "gail+common" in line]
+    assert len(lines) == 2 and lines[0] != lines[1]  # the same method and bodies, told apart by the prior
+
+
+def test_a_run_that_needs_untrained_experts_says_so_before_training(tmp_path, capsys, monkeypatch):
+    """Told to imitate where the cache holds no expert, the command says which it will train and for how many env
+    steps before it starts (here it is stopped right there)."""
+    from xdimlib.core.budgets import get_budget
+    from xdimlib.pipeline import runs as pipeline_runs
+    monkeypatch.setattr(pipeline_runs, "imitation_inputs", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert main(["imitate", "--method", "gail+common", "--out", str(tmp_path)]) == 130
+    steps = sum(get_budget("default").expert_steps[j] for j in (2, 3))
+    assert (f"xdim: no default-budget 2-joint, 3-joint experts yet: training them first ({steps:,} env steps, time "
+            "not known: no finished runs yet); add --budget quick to use the quick ones") in capsys.readouterr().out

@@ -49,7 +49,8 @@ def test_every_method_runs_end_to_end(tiny_copy, method):
         assert np.isfinite(final[key])
     assert final["ratio_random"] == pytest.approx(
         (final["ta_ret"] - final["ref_random"]) / (final["ref_expert"] - final["ref_random"]))
-    assert set(final["artefacts"]) == {"final.pt", "metrics.csv"} and not (directory / "checkpoint.pt").exists()
+    assert set(final["artefacts"]) == {"final.pt", "metrics.csv", "config.json"}
+    assert not (directory / "checkpoint.pt").exists()
 
 
 @pytest.fixture

@@ -187,6 +187,7 @@ def _experts_note(joints: list[int], budget: str, results: Path | None) -> None:
     missing = [j for j in joints if not (expert_dir(expert_config(j, 0, budget), results)
                                          / f"demos-{DEMO_EPISODES}" / "demos.json").exists()]
     if not missing:
+        print(f"xdim: budget {budget!r}'s experts and demonstrations, from the cache")
         return
     steps = sum(get_budget(budget).expert_steps[j] for j in missing)
     rate = cached_rate(results_dir(results))

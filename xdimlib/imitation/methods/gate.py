@@ -24,7 +24,7 @@ from torch import nn
 from ...core.seeds import IMITATION_STREAMS, streams
 from ...learn.ppo import Rollout
 from ...sim.envs import MAX_JOINTS, MIN_JOINTS
-from .base import Aligner, Context, Head, Sources, flat_states, grad_reverse, mlp
+from .base import AgentName, Aligner, Context, Head, Sources, flat_states, grad_reverse, mlp
 from .extractors import Shaping
 
 
@@ -226,7 +226,7 @@ class Gate(Shaping):
         """What f_η gets of a batch of standardised states: each dim through its gate's :meth:`mask`, blurred."""
         return self.blurred(self.gated(x, self.mask()))
 
-    def features(self, x: torch.Tensor, agent) -> torch.Tensor:
+    def features(self, x: torch.Tensor, agent: AgentName) -> torch.Tensor:
         return self.f_eta(self.attended(self.seen(self.norm(x))))
 
     def discriminator_parameters(self) -> list[nn.Parameter]:
