@@ -175,6 +175,9 @@ def test_table1_runs_all_cells_in_jupyterlab_in_chromium(lab):
             assert image.count() == 1
             assert image.evaluate("img => img.complete && img.naturalWidth") > 100  # the learning curves, decoded
 
+            # JupyterLab asks nothing on its own: no question about Jupyter's news, the whole run long
+            assert page.get_by_text(re.compile("Jupyter news")).count() == 0
+
             # the browser's notebook, saved into the copy: the outputs as the kernel sent them
             page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^File$")).click()
             page.locator(".lm-Menu-itemLabel", has_text=re.compile(r"^Save Notebook$")).click()
