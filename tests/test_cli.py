@@ -159,3 +159,13 @@ def test_a_run_that_needs_untrained_experts_says_so_before_training(tmp_path, ca
     steps = sum(get_budget("default").expert_steps[j] for j in (2, 3))
     assert (f"xdim: no default-budget 2-joint, 3-joint experts yet: training them first ({steps:,} env steps, time "
             "not known: no finished runs yet); add --budget quick to use the quick ones") in capsys.readouterr().out
+
+
+def test_fewer_steps_than_one_rollout_are_the_one_rollout_run_and_said_so(tiny_copy, capsys):
+    base = ["imitate", "--method", "gail+common", "--budget", TINY_BUDGET, "--out", str(tiny_copy)]
+    assert main([*base, "--steps", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "xdim: --steps 5 is less than one rollout: trains one, 3,200 steps (the run of --steps 3,200)" in out
+    assert main([*base, "--steps", "3200"]) == 0
+    assert "(reused from the cache)" in capsys.readouterr().out
+    assert len([p for p in (tiny_copy / "imitation").iterdir() if p.is_dir()]) == 1

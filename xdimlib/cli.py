@@ -79,8 +79,9 @@ def _expert_config(args: argparse.Namespace, learner: str = "expert"):
     from .learn.experts import LEARNERS
     from .pipeline.runs import expert_config
     config = expert_config(args.joints, args.seed, args.budget)
-    config = config if args.steps is None else dataclasses.replace(config, total_steps=args.steps)
-    return dataclasses.replace(config, ppo=LEARNERS[learner])
+    config = dataclasses.replace(config, ppo=LEARNERS[learner])
+    return config if args.steps is None else dataclasses.replace(
+        config, total_steps=max(args.steps, config.ppo.batch_size))
 
 
 def _train_expert(args: argparse.Namespace) -> None:
@@ -161,7 +162,7 @@ def _imitation_config(args: argparse.Namespace):
                               agent_joints=args.agent_joints, attention=args.attention,
                               action_prior=args.action_prior, **{k: v for k, v in fields.items() if v is not None})
     if args.steps is not None:
-        config = dataclasses.replace(config, steps=args.steps)
+        config = dataclasses.replace(config, steps=max(args.steps, config.ppo.batch_size))
     try:
         config.validate()
     except ValueError as err:
@@ -170,9 +171,13 @@ def _imitation_config(args: argparse.Namespace):
 
 
 def _steps_note(asked: int, rollout: int, flag: str = "--steps") -> None:
-    """Say so when training will round ``asked`` steps up to whole rollouts."""
+    """Say so when training will round ``asked`` steps up to whole rollouts. Fewer than one rollout is one: the run
+    is then the one of ``flag`` = a rollout, bit for bit, and is cached as that run."""
     done = -(-asked // rollout) * rollout
-    if done != asked:
+    if asked < rollout:
+        print(f"xdim: {flag} {asked:,} is less than one rollout: trains one, {rollout:,} steps (the run of {flag} "
+              f"{rollout:,})")
+    elif done != asked:
         print(f"xdim: {flag} {asked:,} trains {done:,} steps (whole rollouts of {rollout:,})")
 
 
@@ -205,7 +210,7 @@ def _imitate(args: argparse.Namespace) -> None:
     reused = finished_imitation(config, args.budget, results) is not None
     if not reused:
         _experts_note(sorted({*config.source_joints, config.agent_joints}), args.budget, results)
-        _steps_note(config.steps, config.ppo.batch_size)
+        _steps_note(config.steps if args.steps is None else args.steps, config.ppo.batch_size)
     inputs = imitation_inputs(config, args.budget, results, wait=args.wait)
     final = run_imitation(config, inputs, results, resume=args.resume, wait=args.wait)
     print(f"run: {imitation_dir(config, args.budget, results)}" + (" (reused from the cache)" if reused else ""))
