@@ -38,6 +38,9 @@ def test_bench_ppo_and_ail_report_ratios(capsys):
     out = capsys.readouterr().out
     assert "expert settings:" in out and "ratio to raw mj_step" in out and "per env step, imitation / PPO" in out
     assert ail["agents"] == 2 and "per agent:" in out and "to Stable-Baselines3's PPO" in out
+    for name in ("imitation", "expert"):  # the update's matrix rate as a share of one core's sgemm, this run's
+        assert re.search(rf"{name} update: [\d.]+ GFLOP/s of matrix work = ([\d.]+) of sgemm", out).group(1) == \
+            f"{ppo[f'update, {name}, FLOP/s'] / ppo['sgemm 1024² (1 core), FLOP/s']:.2f}"
     assert ppo["Stable-Baselines3 PPO (8 envs)"] > 0
 
 

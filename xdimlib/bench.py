@@ -118,6 +118,7 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
 
     configs = {"imitation": PPOConfig(), "expert": EXPERT_PPO}
     shares: dict[str, list[float]] = {name: [] for name in configs}  # fraction of each run spent collecting
+    update_flops: dict[str, list[float]] = {name: [] for name in configs}  # the updates' matrix FLOP/s
 
     def train(name: str) -> Callable[[], int]:
         config = configs[name]
@@ -133,6 +134,7 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
                 ppo.update(rollout, rollout.env_rewards)
                 t_collect, t_update = t_collect + t1 - t0, t_update + time.perf_counter() - t1
             shares[name].append(t_collect / (t_collect + t_update))
+            update_flops[name].append(matrix_flops(ppo.agent) * ppo.steps * config.update_epochs / t_update)
             return ppo.steps
         return run
 
@@ -144,15 +146,46 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
         **{f"PPO training, {name} settings": train(name) for name in configs},
         **({"Stable-Baselines3 PPO (8 envs)": sb3_rate(num_joints, steps // 4)} if vs_sb3 else {}),
     }, repeats)
-    out = {**rates, "torch threads": torch.get_num_threads()}
+    out = {**rates, "torch threads": torch.get_num_threads(), "sgemm 1024² (1 core), FLOP/s": sgemm_rate(repeats)}
     for name in configs:
         out[f"share collect, {name}"] = statistics.median(shares[name])
+        out[f"update, {name}, FLOP/s"] = statistics.median(update_flops[name])
     return out
 
 
+def matrix_flops(module) -> int:
+    """The matrix FLOPs one transition costs a PPO update epoch: forward (2 per weight) and backward (4 per weight)
+    through every linear layer of the actor and the critic."""
+    from torch import nn
+    return 6 * sum(m.in_features * m.out_features for m in module.modules() if isinstance(m, nn.Linear))
+
+
+def sgemm_rate(repeats: int = 3, n: int = 1024) -> float:
+    """One core's float32 matrix-multiply rate (FLOP/s): the median of ``repeats`` timings of an n × n product."""
+    import torch
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        a, b = torch.randn(n, n), torch.randn(n, n)
+        a @ b  # warm the kernels
+        times = []
+        for _ in range(max(repeats, 3)):
+            t0 = time.perf_counter()
+            a @ b
+            times.append(time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(threads)
+    return 2 * n ** 3 / statistics.median(times)
+
+
 def print_ppo(rates: dict[str, float]) -> None:
-    for name in [k for k in rates if not k.startswith(("share", "torch"))]:
+    for name in [k for k in rates if not k.startswith(("share", "torch", "update", "sgemm"))]:
         print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
+    sgemm = rates["sgemm 1024² (1 core), FLOP/s"]
+    print(f"one core's sgemm (1024², this run): {sgemm / 1e9:.1f} GFLOP/s")
+    for name in [k.removeprefix("update, ").removesuffix(", FLOP/s") for k in rates if k.startswith("update, ")]:
+        flops = rates[f"update, {name}, FLOP/s"]
+        print(f"{name} update: {flops / 1e9:.1f} GFLOP/s of matrix work = {flops / sgemm:.2f} of sgemm")
     print(f"torch threads {rates['torch threads']}")
     for name in [k.removeprefix("share collect, ") for k in rates if k.startswith("share collect, ")]:
         ppo = rates[f"PPO training, {name} settings"]
