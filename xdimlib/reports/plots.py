@@ -99,7 +99,7 @@ def attention_figure(curves: pd.DataFrame, out_dir: str | Path, notebook: str, b
 
 def gate_figure(curves: pd.DataFrame, out_dir: str | Path, notebook: str, budget: str,
                 name: str = "gate_table5") -> list[Path]:
-    """What a gate (beyond the paper: the learned, lean, set or two-expert gate) keeps: each dim's gate σ(w) over env
+    """What a gate (beyond the paper: the learned or the stepwise gate) keeps: each dim's gate σ(w) over env
     steps for every joint pair (mean over seeds, band = min–max), one row of panels per method; f_η sees a dim whose
     gate is above 0.5, and noise elsewhere."""
     methods = list(dict.fromkeys(curves["method"]))
