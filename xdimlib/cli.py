@@ -27,6 +27,15 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message.removeprefix('argument ')} (see {self.prog} --help)\n")
 
 
+class Version(argparse.Action):
+    """``--version``: the version and the commit (asked of git only when printed: a status check takes a while)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from .core.provenance import __version__, commit
+        print(f"xdim {__version__} (commit {commit()})")
+        parser.exit(0)
+
+
 def rule(check: Callable, flag: str) -> Callable[[str], object]:
     """An argparse ``type`` from an ``options`` rule, its messages naming ``flag``."""
     def parse(text: str) -> object:
@@ -315,9 +324,8 @@ def _add_bench_args(p: argparse.ArgumentParser, steps: int | None, repeats: int)
 
 def build_parser() -> argparse.ArgumentParser:
     from .imitation.methods import method_names
-    from .core.provenance import __version__, commit
     parser = Parser(prog="xdim", description=__doc__)
-    parser.add_argument("--version", action="version", version=f"xdim {__version__} (commit {commit()})")
+    parser.add_argument("--version", action=Version, nargs=0, help="print the version and the git commit, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     bench = sub.add_parser("bench", help="throughput benchmarks, printed as ratios measured in one run")
