@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import re
 import signal
 import sys
@@ -443,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, FloatingPointError, RunLockedError) as err:
         print(f"xdim: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader of the output stopped (`xdim runs | head`): nothing to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's flush at exit would fail again
+        return 0
     except OSError as err:
         print(f"xdim: error: {err}", file=sys.stderr)
         return 1
