@@ -14,9 +14,9 @@ from conftest import TINY_BUDGET, kill_at_call
 
 from xdimlib import cli
 from xdimlib.core import options, storage
-from xdimlib.pipeline import parameters
 from xdimlib.imitation.ail import AILConfig, AILTrainer
 from xdimlib.learn.experts import ExpertConfig
+from xdimlib.pipeline import parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 FILE = "{file}"  # a plain file (the tests put one in place of this marker)

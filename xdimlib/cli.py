@@ -194,18 +194,16 @@ def _steps_note(asked: int, rollout: int, flag: str = "--steps") -> None:
 def _experts_note(joints: list[int], budget: str, results: Path | None) -> None:
     """Before any training: which experts a run needs that the cache does not hold, and about how long they take by
     the rate of this machine's finished runs."""
-    from .core.budgets import get_budget, results_dir
+    from .core.budgets import get_budget
     from .core.progress import duration
-    from .learn.experts import DEMO_EPISODES
-    from .pipeline.runs import expert_config, expert_dir
-    from .pipeline.sweeps import cached_rate
-    missing = [j for j in joints if not (expert_dir(expert_config(j, 0, budget), results)
-                                         / f"demos-{DEMO_EPISODES}" / "demos.json").exists()]
+    from .pipeline.runs import expert_config
+    from .pipeline.sweeps import cached_rate, demos_ready
+    missing = [j for j in joints if not demos_ready(expert_config(j, 0, budget), results)]
     if not missing:
         print(f"xdim: budget {budget!r}'s experts and demonstrations, from the cache")
         return
     steps = sum(get_budget(budget).expert_steps[j] for j in missing)
-    rate = cached_rate(results_dir(results))
+    rate = cached_rate(results)
     took = f"≈ {duration(steps / rate)} at this machine's rate" if rate else "time not known: no finished runs yet"
     other = "; add --budget quick to use the quick ones" if budget != "quick" else ""
     bodies = ", ".join(f"{j}-joint" for j in missing)
@@ -233,8 +231,8 @@ def _imitate(args: argparse.Namespace) -> None:
 def _runs(args: argparse.Namespace) -> None:
     import pandas as pd
 
-    from .pipeline.runs import catalogue
     from .core.budgets import results_dir
+    from .pipeline.runs import catalogue
     table, folder = catalogue(args.results), results_dir(args.results)
     if table.empty:
         print(f"no cached runs in {folder}" + ("" if folder.exists() else " (the folder does not exist)"))

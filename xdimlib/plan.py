@@ -16,9 +16,9 @@ import dataclasses
 import time
 from pathlib import Path
 
-from .core.budgets import get_budget, results_dir, seeds_for
+from .core.budgets import get_budget, seeds_for
 from .core.progress import amount, duration
-from .imitation.ail import AILConfig, AILTrainer, source_agent_share
+from .imitation.ail import AILConfig, AILTrainer, run_env_steps
 from .pipeline import grids
 from .sim.envs import BatchedReacherEnv
 
@@ -74,7 +74,7 @@ class Plan:
 
 def plan(budget: str, rates: dict[str, float]) -> Plan:
     configs = pipeline_configs(budget)
-    env_steps = sum(round(c.steps * (1 + source_agent_share(c))) for c in configs)
+    env_steps = sum(run_env_steps(c) for c in configs)
     expert_steps = sum(get_budget(budget).expert_steps[j] for j in EXPERT_JOINTS)
     seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"]
     return Plan(budget, len(configs), env_steps, expert_steps, seconds / 3600)
@@ -102,17 +102,10 @@ def moved_env_steps(results: str | Path | None, since: float) -> tuple[int, int]
     """(env steps, runs) of the expert and imitation runs whose final.json was written at or after ``since``
     (a Unix time): what a pipeline started then trained. A run resumed from an earlier checkpoint counts whole, and
     so does one another process finished in the same store meanwhile."""
-    from .core.storage import CorruptFileError, read_json
+    from .pipeline.runs import finished_records
 
-    steps = runs = 0
-    for final in Path(results_dir(results)).glob("*/*/final.json"):
-        if final.stat().st_mtime >= since and ".corrupt-" not in final.parent.name:
-            try:
-                record = read_json(final)
-                steps, runs = steps + int(record.get("env_steps", record["steps"])), runs + 1
-            except (CorruptFileError, KeyError, TypeError, ValueError):
-                continue  # a damaged record is named where a table reads it; here it only goes uncounted
-    return steps, runs
+    moved = [steps for path, steps, _ in finished_records(results) if path.stat().st_mtime >= since]
+    return sum(moved), len(moved)
 
 
 def efficiency(env_steps: int, wall_s: float, cores: int, raw: float) -> float:

@@ -154,6 +154,11 @@ def source_agent_share(config: AILConfig) -> float:
     return 1.0 if settle_at is None else settle_at
 
 
+def run_env_steps(config: AILConfig) -> int:
+    """Every env step a run takes: TA's and SA's share of as many (what ``xdim plan`` and a sweep's progress count)."""
+    return round(config.steps * (1 + source_agent_share(config)))
+
+
 class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""

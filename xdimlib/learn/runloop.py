@@ -107,7 +107,7 @@ def train(trainer: Trainer, directory: Path, schedule: Schedule, finish: Callabl
                     if math.isfinite(value):
                         board.add_scalar(name, value, trainer.steps)
             moved = trainer.steps - bar.done
-            bar.advance(moved, moved, ", ".join(f"{k} {v}" for k, v in trainer.progress(row).items()))
+            bar.advance(moved, moved, ", ".join(f"{k} {v}" for k, v in trainer.progress(row).items()) if progress else "")
             if next_ckpt <= trainer.steps < schedule.total_steps:
                 next_ckpt += schedule.checkpoint_every
                 with _writing("checkpoint", directory, saved):

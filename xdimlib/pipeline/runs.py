@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pandas as pd
@@ -255,6 +256,25 @@ def load_curves(configs: list[AILConfig], budget: str, results: str | Path | Non
 # --- the policies and the catalogue of cached runs ---------------------------------------------------------
 
 
+def set_aside(folder: Path) -> bool:
+    """Whether a run folder was moved aside (``.corrupt-N``, ``.restarted-N``)."""
+    return ".corrupt-" in folder.name or ".restarted-" in folder.name
+
+
+def finished_records(results: str | Path | None = None) -> Iterator[tuple[Path, int, dict]]:
+    """(final.json's path, the run's env steps, its content) of every finished expert and imitation run in a results
+    folder, set-aside folders left out; a record that cannot be read only goes uncounted here (the tables that read
+    it name it)."""
+    for path in Path(results_dir(results)).glob("*/*/final.json"):
+        if set_aside(path.parent):
+            continue
+        try:
+            record = read_json(path)
+            yield path, int(record.get("env_steps", record["steps"])), record
+        except (CorruptFileError, AttributeError, KeyError, TypeError, ValueError):
+            continue
+
+
 def verified_folder(folder: Path) -> dict:
     """A finished run folder's final.json, checked as the cache checks it (every field, every artefact's sha256,
     config.json), so that what is read from it is the run its key names; CorruptFileError otherwise."""
@@ -334,7 +354,7 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
                               else str(config.get("joints", "?"))),
                    "steps": config.get("steps", config.get("total_steps")), "seed": config.get("seed"),
                    **_options(config), "r_z": float("nan"), "final_distance": float("nan")}
-            if ".corrupt-" in folder.name or ".restarted-" in folder.name:
+            if set_aside(folder):
                 row["status"] = "set aside"
             elif (folder / "final.json").exists():
                 try:

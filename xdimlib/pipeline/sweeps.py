@@ -22,11 +22,20 @@ import torch
 from ..core import options
 from ..core.budgets import Budget, get_budget, results_dir
 from ..core.progress import LIVE_REFRESH_S, Progress
-from ..core.storage import CorruptFileError, read_json
-from ..imitation.ail import AILConfig, source_agent_share
+from ..core.storage import read_json
+from ..imitation.ail import AILConfig, run_env_steps
 from ..learn.evaluate import baselines
 from ..learn.experts import DEMO_EPISODES, ExpertConfig
-from .runs import expert_config, expert_dir, finished_imitation, get_demos, get_expert, imitation_inputs, run_imitation
+from .runs import (
+    expert_config,
+    expert_dir,
+    finished_imitation,
+    finished_records,
+    get_demos,
+    get_expert,
+    imitation_inputs,
+    run_imitation,
+)
 
 
 def default_jobs() -> int:
@@ -70,7 +79,8 @@ def scheduler_executor(scheduler: str | None, jobs: int) -> Iterator[Executor | 
             yield client.get_executor(pure=False)
 
 
-def _demos_ready(config: ExpertConfig, results: str | Path) -> bool:
+def demos_ready(config: ExpertConfig, results: str | Path | None) -> bool:
+    """Whether the cache holds the expert of ``config`` and its demonstrations."""
     directory = expert_dir(config, results)
     return (directory / "final.json").exists() and (directory / f"demos-{DEMO_EPISODES}" / "demos.json").exists()
 
@@ -79,16 +89,11 @@ Task = tuple[Callable, tuple, int]
 """A job of a sweep: (function, arguments, the env steps it will take)."""
 
 
-def cached_rate(results: str | Path) -> float | None:
+def cached_rate(results: str | Path | None) -> float | None:
     """Env steps per second of one worker on this machine: the median over the finished runs in a results folder
     (their final.json's env steps over wall time); None where there are none."""
-    rates = []
-    for path in sorted(Path(results).glob("*/*/final.json"))[-200:]:
-        try:
-            final = read_json(path)
-            rates.append(float(final.get("env_steps", final["steps"])) / float(final["wall_time_s"]))
-        except (CorruptFileError, KeyError, TypeError, ValueError, ZeroDivisionError):
-            continue
+    rates = [steps / record["wall_time_s"] for _, steps, record in finished_records(results)
+             if isinstance(record.get("wall_time_s"), (int, float)) and record["wall_time_s"] > 0]
     return statistics.median(rates) if rates else None
 
 
@@ -132,7 +137,7 @@ def _jobs(jobs: int | None) -> int:
 
 def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Path | None = None, jobs: int | None = None,
               executor: Executor | None = None, scheduler: str | None = None) -> list[dict]:
-    """Run imitation configs (cached) over an Executor, experts first; one progress bar for the sweep.
+    """Run imitation configs (cached) over an Executor, experts first; one progress line for the sweep.
 
     ``executor``: any ``concurrent.futures.Executor``; else the one ``scheduler`` names
     (``scheduler_executor``); by default a local process pool of ``jobs`` workers (default: the
@@ -142,10 +147,10 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
         c.validate()  # every config is checked before anything trains
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
     experts = [j for j in sorted({j for c in configs for j in (*c.source_joints, c.agent_joints)})
-               if not _demos_ready(expert_config(j, 0, budget), results)]
+               if not demos_ready(expert_config(j, 0, budget), results)]
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
     phases = [[(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in experts],
-              [(_imitation_job, (c, budget, results), round(c.steps * (1 + source_agent_share(c)))) for c in todo]]
+              [(_imitation_job, (c, budget, results), run_env_steps(c)) for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
         execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
@@ -156,7 +161,7 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
     """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
     phase = [(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in joints
-             if not _demos_ready(expert_config(j, 0, budget), results)]
+             if not demos_ready(expert_config(j, 0, budget), results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
         execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
     rows = []
