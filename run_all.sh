@@ -44,7 +44,8 @@ install_git_filter() {
 run_tests() {
   setup
   local rc=0
-  "$PY" -m pytest -q "$@" || rc=$?
+  # one pytest worker per core (pytest-xdist; `-n 0` after --test runs them in this process)
+  "$PY" -m pytest -q -n auto "$@" || rc=$?
   if [[ $rc == 5 ]]; then echo "run_all.sh: pytest collected no tests: failing" >&2; exit 1; fi
   exit $rc
 }

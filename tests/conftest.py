@@ -1,8 +1,6 @@
-import os
-from pathlib import Path
+import xdimlib  # noqa: F401,I001  (first: it chooses the numerical code paths and MUJOCO_GL before numpy loads)
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"  # before anything imports mujoco, as xdimlib/__init__ does
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -62,3 +60,12 @@ def kill_at_call(monkeypatch, cls: type, name: str, n: int) -> None:
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(cls, name, dying)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The last line of every test run names the machine and the code paths the golden bits were checked on."""
+    from xdimlib.core.provenance import machine
+    m = machine()
+    terminalreporter.write_line(
+        f"xdimlib: tested on {m['cpu']}, numerics {m['numerics']} (MKL branch {m['mkl_branch']}, torch "
+        f"{m['torch_cpu_capability']}, numpy {m['numpy_features']})" + (f": {m['why']}" if "why" in m else ""))

@@ -1,6 +1,12 @@
-"""The kept methods' run keys and a two-iteration trace of each, against the values recorded before the methods
-became a package (``tests/golden/methods.json``): a refactor that changes a run's identity or a single bit of its
-training fails here, naming the run."""
+"""The kept methods' run keys and a two-iteration trace of each, against the values recorded in
+``tests/golden/methods.json``: a refactor that changes a run's identity or a single bit of its training fails here,
+naming the run. On the portable code paths (``core.numerics``) the traces hold on any x86-64 CPU with AVX2.
+
+``python tests/test_golden.py --record`` records them anew, with a change that changes results and bumps
+``RESULTS_SCHEMA``.
+"""
+
+import xdimlib  # noqa: F401,I001  (first, also when run as a script: the portable code paths)
 
 import hashlib
 import json
@@ -11,6 +17,7 @@ import numpy as np
 import pytest
 import torch
 
+from xdimlib.core import numerics
 from xdimlib.core.provenance import machine
 from xdimlib.imitation.ail import AILConfig, AILTrainer
 from xdimlib.imitation.methods import method_names
@@ -109,7 +116,29 @@ def test_the_traces_cover_every_method_the_registry_accepts():
 
 @pytest.mark.parametrize("config", trace_configs(), ids=lambda c: describe("trace", c.to_dict()))
 def test_two_iterations_of_every_kept_method_are_bit_identical_to_the_recorded_ones(config):
-    here = {k: machine()[k] for k in GOLDEN["machine"]}
-    if here != GOLDEN["machine"]:
-        pytest.skip(f"traces recorded on {GOLDEN['machine']}; this machine is {here}: torch picks other kernels")
-    assert trace(config) == GOLDEN["traces"][describe("trace", config.to_dict())]
+    if numerics.label() != numerics.PORTABLE_LABEL:
+        pytest.skip(f"this process runs native code paths ({machine()}): the traces hold on the portable ones")
+    name = describe("trace", config.to_dict())
+    assert trace(config) == GOLDEN["traces"][name], f"{name} on {machine()}; recorded on {GOLDEN['machine']}"
+
+
+def record() -> dict:
+    """The golden values as this code makes them."""
+    run_dirs = {}
+    for budget in ("quick", "default"):
+        run_dirs.update({describe(budget, c.to_dict()): imitation_dir(c, budget, "/R").name
+                         for c in grid_configs(budget)})
+        run_dirs.update({f"{budget}:expert{j}": expert_dir(expert_config(j, 0, budget), "/R").name
+                         for j in range(2, 7)})
+    here = {k: v for k, v in machine().items() if k != "platform"}
+    return {"machine": here, "run_dirs": run_dirs,
+            "traces": {describe("trace", c.to_dict()): trace(c) for c in trace_configs()}}
+
+
+if __name__ == "__main__":
+    import sys
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python tests/test_golden.py --record")
+    torch.set_num_threads(1)
+    (Path(__file__).parent / "golden" / "methods.json").write_text(json.dumps(record(), indent=0, sort_keys=True)
+                                                                     + "\n")

@@ -107,7 +107,7 @@ def test_a_non_finite_policy_output_stops_collection_naming_it(bad):
     """PPO clips its actions, but the check sees what the policy produced: NaN and ±inf alike."""
     ppo = PPO(BatchedReacherEnv(8, 2), TINY, seed=1, total_steps=10_000)
     with torch.no_grad():
-        ppo.agent.actor[-1].bias[1] = bad
+        ppo.agent.actor.layers[-1].bias[1] = bad
     state = ppo.envs.get_state()["state"]
     kind = "nan" if np.isnan(bad) else "inf"
     with pytest.raises(ValueError, match=rf"non-finite values \({kind}\) at env 0, joint 2 and 7 more entries"):

@@ -52,6 +52,7 @@ def test_the_readmes_library_example_runs_as_printed(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "(15,)"
+    assert "xdimlib:" not in out.stderr  # imported first, so the portable code paths hold without a word
 
 
 def test_a_wrong_keyword_to_the_env_names_the_ones_it_takes():

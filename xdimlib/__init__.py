@@ -1,6 +1,7 @@
 """xdimlib: adversarial imitation between agents with different numbers of state dimensions.
 
-Importing the package registers the N-joint reacher with gymnasium as ``xdimlib/Reacher-v0``.
+Importing the package chooses the numerical code paths (``core.numerics``: the same bits on any x86-64 CPU with
+AVX2) and registers the N-joint reacher with gymnasium as ``xdimlib/Reacher-v0``.
 """
 
 import os
@@ -18,12 +19,18 @@ if os.path.basename(sys.argv[0]) == "xdim" or sys.argv[0] == "-m":
     # 130, not a traceback of the imports; ``cli.main`` gives Ctrl-C back to Python once they are loaded
     signal.signal(signal.SIGINT, _interrupted)
 
+from .core import numerics
+
+numerics.choose()  # the portable code paths, set before numpy and torch load
+
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must be set before mujoco is imported
 
 import gymnasium as gym
 
 from .core.provenance import __version__  # noqa: F401  (xdimlib.__version__)
+
+numerics.verify()
 
 if "xdimlib/Reacher-v0" not in gym.registry:
     gym.register(

@@ -122,22 +122,39 @@ class RunningMeanStd(nn.Module):
         self.count.fill_(total)
 
 
+class TanhMLP(nn.Module):
+    """``W3 tanh(W2 tanh(W1 x + b1) + b2) + b3`` (CleanRL's orthogonal initialisation), computed as
+    tanh(z) = 2σ(2z) − 1 with the factor 2 and the −1 folded into the neighbouring affine maps: one sigmoid pass
+    per hidden layer. The same function as ``nn.Sequential(Linear, Tanh, Linear, Tanh, Linear)``, cheaper on the
+    portable code paths, where ``torch.tanh`` runs MKL's AVX2 tanh at about three times a sigmoid's cost
+    (``core.numerics``)."""
+
+    def __init__(self, inputs: int, hidden: int, out: int, gain: float):
+        super().__init__()
+        self.layers = nn.ModuleList([nn.Linear(inputs, hidden), nn.Linear(hidden, hidden), nn.Linear(hidden, out)])
+        for layer, g in zip(self.layers, (math.sqrt(2), math.sqrt(2), gain)):
+            nn.init.orthogonal_(layer.weight, g)
+            nn.init.zeros_(layer.bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        l1, l2, l3 = self.layers
+        flat = x.reshape(-1, x.shape[-1])
+        # the scalings fall on the (small) parameters, so that autograd scales no activation-sized gradient
+        s = torch.addmm(2 * l1.bias, flat, (2 * l1.weight).t()).sigmoid_()  # σ(2 z1)
+        # z2 = W2 (2s − 1) + b2, so 2 z2 = 4 W2 s + 2 (b2 − W2 1)
+        s = torch.addmm(2 * (l2.bias - l2.weight.sum(1)), s, (4 * l2.weight).t()).sigmoid_()
+        out = torch.addmm(l3.bias - l3.weight.sum(1), s, (2 * l3.weight).t())  # W3 (2s − 1) + b3
+        return out.reshape(*x.shape[:-1], out.shape[-1])
+
+
 class Agent(nn.Module):
     """Gaussian MLP policy with state-independent log-std, and a critic; inputs normalised by ``obs_rms``."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int = 64, init_log_std: float = -0.5):
         super().__init__()
         self.obs_rms = RunningMeanStd((obs_dim,))
-
-        def mlp(out: int, gain: float) -> nn.Sequential:
-            layers = [nn.Linear(obs_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, out)]
-            for layer, g in zip(layers[::2], (math.sqrt(2), math.sqrt(2), gain)):
-                nn.init.orthogonal_(layer.weight, g)
-                nn.init.zeros_(layer.bias)
-            return nn.Sequential(*layers)
-
-        self.actor = mlp(act_dim, 0.01)
-        self.critic = mlp(1, 1.0)
+        self.actor = TanhMLP(obs_dim, hidden, act_dim, 0.01)
+        self.critic = TanhMLP(obs_dim, hidden, 1, 1.0)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
 
     def normalizer(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -321,16 +338,21 @@ class PPO:
         b_ret = torch.from_numpy(ret.reshape(-1)).float()
         n = obs.shape[0]
         x_all = self.agent.normalize(obs)  # the statistics change only between rollouts
+        whole = c.minibatch_size == n  # one full-batch step per epoch: no shuffle, the advantages normalised once
+        if whole:
+            b_adv = (b_adv - b_adv.mean()) / (b_adv.std() + 1e-8)
         for _ in range(c.update_epochs):
-            perm = torch.randperm(n, generator=self.generator)
+            perm = None if whole else torch.randperm(n, generator=self.generator)
             for start in range(0, n - c.minibatch_size + 1, c.minibatch_size):
-                mb = perm[start:start + c.minibatch_size]
-                x = x_all[mb]
-                ratio = (gaussian_log_prob(self.agent.actor(x), self.agent.log_std, b_act[mb]) - b_logp[mb]).exp()
-                a = b_adv[mb]
-                a = (a - a.mean()) / (a.std() + 1e-8)
+                if whole:
+                    x, act, logp, a, ret = x_all, b_act, b_logp, b_adv, b_ret
+                else:
+                    mb = perm[start:start + c.minibatch_size]
+                    x, act, logp, a, ret = x_all[mb], b_act[mb], b_logp[mb], b_adv[mb], b_ret[mb]
+                    a = (a - a.mean()) / (a.std() + 1e-8)
+                ratio = (gaussian_log_prob(self.agent.actor(x), self.agent.log_std, act) - logp).exp()
                 pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - c.clip_coef, 1 + c.clip_coef)).mean()
-                v_loss = 0.5 * (self.agent.critic(x).squeeze(-1) - b_ret[mb]).pow(2).mean()
+                v_loss = 0.5 * (self.agent.critic(x).squeeze(-1) - ret).pow(2).mean()
                 entropy = (self.agent.log_std + 0.5 + LOG_SQRT_2PI).sum()  # of a diagonal Gaussian
                 loss = pg_loss + c.vf_coef * v_loss - c.ent_coef * entropy
                 if not torch.isfinite(loss):

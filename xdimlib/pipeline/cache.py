@@ -22,12 +22,12 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import filelock
-import torch
 
-from ..core.provenance import __version__, machine
+from ..core import numerics
+from ..core.provenance import machine, versions
 from ..core.storage import CorruptFileError, file_sha256, read_json, write_json
 
-RESULTS_SCHEMA = 3
+RESULTS_SCHEMA = 4
 """Part of every run's key. Bump it in the same commit as any code change that changes the result of
 a run with an unchanged config (a new random stream, a fixed loss, another evaluation, a new field in
 final.json): every cached run of an older schema is then redone, never reused."""
@@ -41,9 +41,12 @@ class RunLockedError(RuntimeError):
     """Another process holds the run's lock and the caller asked not to wait."""
 
 
-def run_key(spec: dict) -> str:
-    """A short stable hash of a run's spec and RESULTS_SCHEMA."""
-    text = json.dumps({"spec": spec, "schema": RESULTS_SCHEMA}, sort_keys=True)
+def run_key(spec: dict, code_paths: str | None = None) -> str:
+    """A short stable hash of a run's spec, RESULTS_SCHEMA and the numerical code paths it runs (``code_paths``,
+    by default this process's ``numerics.label()``): a run on the machine's native paths never stands in for a
+    portable one."""
+    code_paths = numerics.label() if code_paths is None else code_paths
+    text = json.dumps({"spec": spec, "schema": RESULTS_SCHEMA, "numerics": code_paths}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
@@ -85,7 +88,7 @@ def move_aside(directory: Path, why: str, label: str = "corrupt", then: str = "r
     return aside
 
 
-PROVENANCE = ("schema", "xdimlib", "torch", "machine")
+PROVENANCE = ("schema", "xdimlib", "commit", "torch", "mujoco", "machine")
 """The fields config.json records beside a run's spec: where it was made, not what it is."""
 
 
@@ -98,7 +101,8 @@ def check_config(directory: Path) -> dict:
     config = read_json(path)
     if not isinstance(config, dict):
         raise CorruptFileError(f"{path} holds a {type(config).__name__}, not an object")
-    key = run_key({k: v for k, v in config.items() if k not in PROVENANCE})
+    paths = config.get("machine", {}).get("numerics") if isinstance(config.get("machine"), dict) else None
+    key = run_key({k: v for k, v in config.items() if k not in PROVENANCE}, str(paths))
     if config.get("schema") != RESULTS_SCHEMA or not directory.name.endswith(f"-{key}"):
         raise CorruptFileError(f"{path} does not describe the run of this folder (its spec hashes to {key}): "
                                f"edited, or another run's")
@@ -162,8 +166,8 @@ def cached_run(directory: Path, spec: dict, train: Callable[[Path], dict], field
 
         def start() -> Path:
             directory.mkdir(parents=True, exist_ok=True)
-            write_json(directory / "config.json", {**spec, "schema": RESULTS_SCHEMA, "xdimlib": __version__,
-                                                   "torch": torch.__version__, "machine": machine()})
+            write_json(directory / "config.json", {**spec, "schema": RESULTS_SCHEMA, **versions(),
+                                                   "machine": machine()})
             return directory
 
         try:

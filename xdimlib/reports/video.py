@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.provenance import __version__
+from ..core.provenance import header
 from ..learn.evaluate import EVAL_SEED
 from ..learn.ppo import policy_fn
 from ..pipeline.runs import imitation_policies, stored_policy
@@ -80,5 +80,5 @@ def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SE
     fig.suptitle(f"The {agent_joints}-joint target agent imitates the {expert_joints}-joint source expert: "
                  f"{method_label(config['method'], config['negatives'] != 'sa')}, seed {config['seed']}", fontsize=10)
     fig.tight_layout(h_pad=1.5)
-    return save_figure(fig, out_dir, "fig1_imitation", f"{caption}, xdimlib {__version__}; held-out target (env seed "
+    return save_figure(fig, out_dir, "fig1_imitation", f"{caption}, {header(short=True)}; held-out target (env seed "
                                                        f"{seed})")
