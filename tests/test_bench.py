@@ -39,8 +39,11 @@ def test_bench_ppo_and_ail_report_ratios(capsys):
     assert "expert settings:" in out and "ratio to raw mj_step" in out and "per env step, imitation / PPO" in out
     assert ail["agents"] == 2 and "per agent:" in out and "to Stable-Baselines3's PPO" in out
     for name in ("imitation", "expert"):  # the update's matrix rate as a share of one core's sgemm, this run's
-        assert re.search(rf"{name} update: [\d.]+ GFLOP/s of matrix work = ([\d.]+) of sgemm", out).group(1) == \
-            f"{ppo[f'update, {name}, FLOP/s'] / ppo['sgemm 1024² (1 core), FLOP/s']:.2f}"
+        found = re.search(rf"{name} update: [\d.]+ GFLOP/s of matrix work = ([\d.]+) of sgemm \(its matrix and "
+                          rf"sigmoid passes alone: ([\d.]+) of sgemm\)", out)
+        sgemm = ppo["sgemm 1024² (1 core), FLOP/s"]
+        assert found.groups() == (f"{ppo[f'update, {name}, FLOP/s'] / sgemm:.2f}",
+                                  f"{ppo[f'passes alone, {name}, FLOP/s'] / sgemm:.2f}")
     assert ppo["Stable-Baselines3 PPO (8 envs)"] > 0
 
 

@@ -68,8 +68,10 @@ def rollout_sha256() -> str:
 
 
 def env_for(setting: dict[str, str]) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != "XDIM_NUMERICS"}
-    return {**env, **setting}
+    """This process's environment without what ``import xdimlib`` set in it, plus ``setting``."""
+    from xdimlib.core import numerics
+    ours = {"XDIM_NUMERICS", *numerics.PORTABLE_PATHS, *numerics.CLEARED}
+    return {**{k: v for k, v in os.environ.items() if k not in ours}, **setting}
 
 
 def expert_sha256(setting: dict[str, str]) -> str:

@@ -114,7 +114,7 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
     import torch
 
     from .learn.experts import EXPERT_PPO
-    from .learn.ppo import PPO, PPOConfig
+    from .learn.ppo import PPO, Agent, PPOConfig
 
     configs = {"imitation": PPOConfig(), "expert": EXPERT_PPO}
     shares: dict[str, list[float]] = {name: [] for name in configs}  # fraction of each run spent collecting
@@ -147,10 +147,34 @@ def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb
         **({"Stable-Baselines3 PPO (8 envs)": sb3_rate(num_joints, steps // 4)} if vs_sb3 else {}),
     }, repeats)
     out = {**rates, "torch threads": torch.get_num_threads(), "sgemm 1024² (1 core), FLOP/s": sgemm_rate(repeats)}
-    for name in configs:
+    layout = StateLayout(num_joints)
+    for name, config in configs.items():
         out[f"share collect, {name}"] = statistics.median(shares[name])
         out[f"update, {name}, FLOP/s"] = statistics.median(update_flops[name])
+        agent = Agent(layout.dim, num_joints, config.hidden)
+        out[f"passes alone, {name}, FLOP/s"] = passes_rate(agent, config.minibatch_size, repeats * 5)
     return out
+
+
+def passes_rate(agent, batch: int, repeats: int = 15) -> float:
+    """Matrix FLOP/s of an update epoch's matrix and sigmoid passes alone: the forward and backward of the actor
+    and the critic by hand, without autograd, the loss, the clipping or the optimiser (the update's ceiling here)."""
+    import torch
+    x = torch.randn(batch, agent.actor.layers[0].in_features)
+
+    def epoch() -> int:
+        for net in (agent.actor, agent.critic):
+            (w1, b1), (w2, b2), (w3, b3) = ((layer.weight.detach(), layer.bias.detach()) for layer in net.layers)
+            s1 = torch.addmm(b1, x, w1.t()).sigmoid_()
+            s2 = torch.addmm(b2, s1, w2.t()).sigmoid_()
+            grad = torch.addmm(b3, s2, w3.t())
+            grad.t() @ s2
+            grad = torch.ops.aten.sigmoid_backward(grad @ w3, s2)
+            grad.t() @ s1
+            grad = torch.ops.aten.sigmoid_backward(grad @ w2, s1)
+            grad.t() @ x
+        return 1
+    return median_rates({"epoch": epoch}, repeats)["epoch"] * matrix_flops(agent) * batch
 
 
 def matrix_flops(module) -> int:
@@ -179,13 +203,16 @@ def sgemm_rate(repeats: int = 3, n: int = 1024) -> float:
 
 
 def print_ppo(rates: dict[str, float]) -> None:
-    for name in [k for k in rates if not k.startswith(("share", "torch", "update", "sgemm"))]:
+    for name in [k for k in rates if not k.startswith(("share", "torch", "update", "sgemm", "passes"))]:
         print(f"{name:<34}  {rates[name]:>10,.0f} env-steps/s")
+    from .core import numerics
     sgemm = rates["sgemm 1024² (1 core), FLOP/s"]
+    print(f"code paths: {numerics.label()} (MKL branch {numerics.mkl_branch()})")
     print(f"one core's sgemm (1024², this run): {sgemm / 1e9:.1f} GFLOP/s")
     for name in [k.removeprefix("update, ").removesuffix(", FLOP/s") for k in rates if k.startswith("update, ")]:
-        flops = rates[f"update, {name}, FLOP/s"]
-        print(f"{name} update: {flops / 1e9:.1f} GFLOP/s of matrix work = {flops / sgemm:.2f} of sgemm")
+        flops, alone = rates[f"update, {name}, FLOP/s"], rates[f"passes alone, {name}, FLOP/s"]
+        print(f"{name} update: {flops / 1e9:.1f} GFLOP/s of matrix work = {flops / sgemm:.2f} of sgemm "
+              f"(its matrix and sigmoid passes alone: {alone / sgemm:.2f} of sgemm)")
     print(f"torch threads {rates['torch threads']}")
     for name in [k.removeprefix("share collect, ") for k in rates if k.startswith("share collect, ")]:
         ppo = rates[f"PPO training, {name} settings"]
@@ -193,7 +220,8 @@ def print_ppo(rates: dict[str, float]) -> None:
         print(f"{name} settings: {rates[f'share collect, {name}']:.0%} of the time collecting; "
               f"ratio to raw mj_step {ppo / rates['raw mj_step (1 core)']:.2f}"
               + (f"; to Stable-Baselines3's PPO {ppo / sb3:.1f}x (measured in this run)" if sb3 else ""))
-    print("targets: ≥ 25k env-steps/s end to end; an expert's 1.5M steps within 2 minutes (≥ 12.5k)")
+    print("targets: the update ≥ 0.50 of sgemm and PPO end to end ≥ 0.50 of raw mj_step; an expert's 1.5M steps "
+          "within 2 minutes (≥ 12.5k env-steps/s)")
 
 
 def bench_ail(method: str = "airl+shaping", steps: int = 192_000, repeats: int = 3) -> dict[str, float]:
