@@ -45,7 +45,7 @@ run_tests() {
   setup
   local rc=0
   # one pytest worker per core (pytest-xdist; `-n 0` after --test runs them in this process)
-  "$PY" -m pytest -q -n auto "$@" || rc=$?
+  "$PY" -m pytest -q -n auto --dist worksteal "$@" || rc=$?
   if [[ $rc == 5 ]]; then echo "run_all.sh: pytest collected no tests: failing" >&2; exit 1; fi
   exit $rc
 }

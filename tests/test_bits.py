@@ -20,6 +20,8 @@ import pytest
 
 GOLDEN = Path(__file__).parent / "golden" / "bits.json"
 EXPERT = ["train-expert", "--joints", "2", "--budget", "quick", "--steps", "51200", "--seed", "0"]
+EXPERT_SHORT = [*EXPERT[:6], "12800", *EXPERT[7:]]
+"""Four updates of the same expert: what the environments below are checked with, to keep the suite short."""
 IMITATION = """
 import sys
 sys.path.insert(0, {tests!r})
@@ -74,9 +76,9 @@ def env_for(setting: dict[str, str]) -> dict[str, str]:
     return {**{k: v for k, v in os.environ.items() if k not in ours}, **setting}
 
 
-def expert_sha256(setting: dict[str, str]) -> str:
+def expert_sha256(setting: dict[str, str], command: list[str] = EXPERT) -> str:
     with tempfile.TemporaryDirectory() as results:
-        subprocess.run([sys.executable, "-m", "xdimlib", *EXPERT, "--results", results], env=env_for(setting),
+        subprocess.run([sys.executable, "-m", "xdimlib", *command, "--results", results], env=env_for(setting),
                        check=True, capture_output=True, text=True, timeout=600)
         return pt_sha256(Path(results))
 
@@ -126,7 +128,7 @@ def test_a_short_imitation_run_has_the_recorded_bits():
 @pytest.mark.slow
 @pytest.mark.parametrize("setting", [s for s in SETTINGS if s != "as-is"])
 def test_an_environment_asking_for_other_code_paths_leaves_the_expert_bits_as_recorded(setting):
-    check("expert", expert_sha256(SETTINGS[setting]))
+    check("expert_short", expert_sha256(SETTINGS[setting], EXPERT_SHORT))
 
 
 if __name__ == "__main__":
@@ -134,7 +136,8 @@ if __name__ == "__main__":
     import xdimlib  # noqa: F401  (the portable code paths)
     if sys.argv[1:] == ["--record"]:
         GOLDEN.write_text(json.dumps({"machine": here(), "mujoco_rollout": rollout_sha256(),
-                                      "expert": expert_sha256({}), "imitation": imitation_sha256()}, indent=1) + "\n")
+                                      "expert": expert_sha256({}), "expert_short": expert_sha256({}, EXPERT_SHORT),
+                                      "imitation": imitation_sha256()}, indent=1) + "\n")
         print(GOLDEN.read_text())
     elif sys.argv[1:] == ["--settings"]:
         for name, setting in SETTINGS.items():
