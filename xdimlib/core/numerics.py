@@ -57,15 +57,22 @@ def mode_asked() -> str:
     return asked
 
 
+def cpu_flags() -> list[str] | None:
+    """The CPU's feature flags (Linux's /proc/cpuinfo), or None where they are not known."""
+    try:
+        return next(line.split(":", 1)[1].split() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("flags"))
+    except (OSError, StopIteration):
+        return None
+
+
 def missing_features() -> str | None:
     """Why this CPU cannot take the portable paths (not x86-64, no AVX2 or FMA), or None."""
     arch = platform.machine().lower()
     if arch not in ("x86_64", "amd64"):
         return f"the CPU is {arch}, not x86-64"
-    try:
-        flags = next(line.split(":", 1)[1].split() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                     if line.startswith("flags"))
-    except (OSError, StopIteration):
+    flags = cpu_flags()
+    if flags is None:
         return "the CPU's instruction sets are unknown (no /proc/cpuinfo)"
     lacking = [f for f in ("avx2", "fma") if f not in flags]
     return f"the CPU lacks {' and '.join(lacking).upper()}" if lacking else None

@@ -29,11 +29,21 @@ def cpu_model() -> str:
         return platform.processor() or platform.machine()  # not Linux, or no model name
 
 
+@functools.cache
+def cpu_isa() -> str:
+    """The CPU's widest vector instruction set (Linux): 'AVX-512', 'AVX2', 'AVX', 'SSE', or 'unknown'."""
+    flags = numerics.cpu_flags()
+    if flags is None:
+        return "unknown"
+    return next((name for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX")) if flag in flags),
+                "SSE")
+
+
 def machine() -> dict[str, str]:
     """The machine a run is trained on and the code paths it ran (``numerics.record``), which config.json records
     beside the versions: on the portable paths a seeded run has the same bits on any x86-64 CPU with AVX2; on the
     native ones only on this machine."""
-    return {"cpu": cpu_model(), **numerics.record(), "platform": platform.platform()}
+    return {"cpu": cpu_model(), "cpu_isa": cpu_isa(), **numerics.record(), "platform": platform.platform()}
 
 
 @functools.cache
@@ -63,4 +73,4 @@ def header(short: bool = False) -> str:
     if short:
         return f"xdimlib {__version__}, commit {commit()}, numerics {m['numerics']}"
     return (f"xdimlib {__version__}, commit {commit()}, torch {torch.__version__}, mujoco {mujoco.__version__}, "
-            f"{m['cpu']} ({m['torch_cpu_capability']}), numerics {m['numerics']}")
+            f"{m['cpu']} ({m['cpu_isa']}), numerics {m['numerics']}")
