@@ -112,12 +112,12 @@ def test_tensorboard_logs_every_metrics_row_when_asked(tiny_copy, tmp_path, monk
     assert "ta_eval_return" in events.Tags()["scalars"]
 
 
-def test_version_names_the_version_and_the_commit(capsys):
-    from xdimlib.core.provenance import __version__
+def test_version_names_the_version_the_commit_and_the_code_paths(capsys):
+    from xdimlib.core import numerics
+    from xdimlib.core.provenance import __version__, commit
     assert main(["--version"]) == 0
-    out = capsys.readouterr().out.strip()
-    assert out.startswith(f"xdim {__version__} (commit ") and out.endswith(")")
-    assert out != f"xdim {__version__} (commit )"
+    assert capsys.readouterr().out.strip() == f"xdim {__version__} (commit {commit()}, numerics {numerics.label()})"
+    assert commit()
 
 
 def test_help_prints_plain_text_not_rest_literals(capsys):

@@ -29,11 +29,13 @@ class Parser(argparse.ArgumentParser):
 
 
 class Version(argparse.Action):
-    """``--version``: the version and the commit (asked of git only when printed: a status check takes a while)."""
+    """``--version``: the version, the commit (asked of git only when printed: a status check takes a while) and
+    the numerical code paths."""
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from .core import numerics
         from .core.provenance import __version__, commit
-        print(f"xdim {__version__} (commit {commit()})")
+        print(f"xdim {__version__} (commit {commit()}, numerics {numerics.label()})")
         parser.exit(0)
 
 
