@@ -193,7 +193,7 @@ def test_autoencoder_features_are_detached_from_the_discriminator(rng):
 def test_registry_lists_labels_and_names_bad_parts():
     names = parse_method("airl+shaping+dann")
     assert names.name == "airl+shaping+dann" and names.label == "AIRL+StateShaping+DANN" and names.paper
-    assert parse_method("gail+common").label == "GAIL+common dims (beyond paper)"
+    assert parse_method("gail+common").label == "GAIL+common dims (beyond paper; told)"
     assert parse_method("airl+ae").label == "AE [Gupta+] (AIRL)"
     with pytest.raises(ValueError, match="unknown method 'gail\\+comon'; did you mean 'gail\\+common'"):
         parse_method("gail+comon")

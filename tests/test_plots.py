@@ -12,7 +12,7 @@ from xdimlib.reports import plots
 def test_curve_label_names_method_and_joint_pair():
     assert plots.curve_label({"method": "airl+shaping"}) == "AIRL+StateShaping"
     assert plots.curve_label({"method": "gail+common", "expert_joints": 5, "agent_joints": 4}) == \
-        "GAIL+common dims (beyond paper), 5 → 4 joints"
+        "GAIL+common dims (beyond paper; told), 5 → 4 joints"
     assert plots.curve_label({"method": "gail+shaping", "negatives": "ta"}) == \
         "GAIL+StateShaping (beyond paper), negatives ta"
     assert plots.curve_label({"method": "gwil+raw", "negatives": "sa"}) == "GWIL [Fickinger+] (beyond paper)"
@@ -156,8 +156,8 @@ def test_gate_figure_draws_a_row_of_pairs_per_method(tmp_path, monkeypatch):
     assert len(axes) == 4  # two methods × two pairs
     assert [ax.get_title() for ax in axes] == ["3 → 2 joints, 2 seed(s)", "4 → 3 joints, 2 seed(s)"] * 2
     assert [sub.get_suptitle() for sub in figures[0].subfigs] == [
-        f"The gate per state dim: GAIL+StateShaping+{gate} (beyond paper)" for gate in (
-            "learned gate", "stepwise bounded all-experts gate")]
+        "The gate per state dim: GAIL+StateShaping+learned gate (beyond paper)",
+        "The gate per state dim: GAIL+StateShaping+stepwise bounded all-experts gate (beyond paper; several experts)"]
     x_f = [ax.get_lines()[0].get_ydata() for ax in axes]  # each panel: x_f, then cos θ1, then the 0.5 line
     np.testing.assert_allclose(x_f[0], [0.9, 0.65, 0.4])
     np.testing.assert_allclose(x_f[3], [0.9, 0.9, 0.9])

@@ -78,7 +78,7 @@ def test_the_toy_method_runs_end_to_end_in_spawned_workers_and_is_tabulated(toy_
     assert [k for k in rows[0] if k.startswith("att[")] == ["att[x_f]", "att[y_f]"]
     df = runs.load_results(configs, TINY_BUDGET, tiny_copy)
     refs = runs.reference_scores(2, TINY_BUDGET, tiny_copy)
-    assert tables.table1_rows(df, refs)[-1]["label"] == "GAIL+fingertip (beyond paper)"
+    assert tables.table1_rows(df, refs)[-1]["label"] == "GAIL+fingertip (beyond paper; told)"
 
 
 def test_a_method_module_that_cannot_be_imported_is_named(monkeypatch):

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from xdimlib.core.provenance import __version__, commit, machine
+from xdimlib.imitation.methods import parse_method
 from xdimlib.pipeline import grids
 from xdimlib.reports import tables
 
@@ -73,7 +74,7 @@ def test_table4_gives_paper_figures_to_the_papers_method_only():
     rows = tables.table4_rows(pairs, {2: REFS})
     papers = {r["label"]: tables.table4_paper(r) for r in rows}
     assert papers["AIRL+StateShaping, 4 → 2 joints"] == (None, -2.22)
-    assert papers["GAIL+common dims (beyond paper), 4 → 2 joints"] == (None, None)
+    assert papers["GAIL+common dims (beyond paper; told), 4 → 2 joints"] == (None, None)
     assert papers["Expert (PPO, true reward), 2 joints"] == (-4.29, 100.0)
     assert [r["seeds"] for r in rows[3:]] == [3, 3]
 
@@ -113,7 +114,7 @@ def test_table5_imitated_puts_each_runs_views_beside_its_scores_under_the_expert
     assert list(frame.columns) == ["row", "seed", "r_z", "final distance", "fingertip and target",
                                    "joints 1..M and target"]
     assert frame.iloc[0].tolist() == ["Expert (PPO, true reward), 2 joints", "—", 1.0, 0.03, 0.7, 0.99]
-    assert list(frame["row"][1:]) == ["GAIL+common dims (beyond paper), ta negatives, 3 → 2 joints"] * 3 \
+    assert list(frame["row"][1:]) == ["GAIL+common dims (beyond paper; told), ta negatives, 3 → 2 joints"] * 3 \
         + ["GWIL [Fickinger+] (beyond paper), 3 → 2 joints"] * 3  # sorted by method, then seed
     # each run keeps its own views: the GAIL rows were the 4th to 6th given
     assert list(frame["fingertip and target"][1:]) == [0.53, 0.54, 0.55, 0.5, 0.51, 0.52]
@@ -173,3 +174,22 @@ def test_an_undefined_ratio_is_marked_and_explained_in_the_table(tmp_path, capsy
     well = tables.render(tables.table1_rows(_runs(), REFS), tables.table1_paper, "Table I", "01_table1_methods",
                          "quick", tmp_path, "table1")
     assert "undefined" not in well
+
+
+def test_every_row_names_its_setting_and_rows_are_grouped_by_it(tmp_path):
+    """The registry gives each method its setting; a table groups its rows by setting (paper, told, several
+    experts), whatever order the runs came in, and says each row's in a column of its own."""
+    assert {m: parse_method(m).setting for m in ("airl+shaping+mmd", "gail+gate", "gwil+raw", "gail+common+dann",
+                                                 "gail+experts-stepwise-gate")} == {
+        "airl+shaping+mmd": "paper", "gail+gate": "paper", "gwil+raw": "paper", "gail+common+dann": "told",
+        "gail+experts-stepwise-gate": "several experts"}
+    kw = {"insert_value": 0.0, "expert_joints": 3, "agent_joints": 2}
+    df = pd.concat([_runs(**kw).assign(method=m) for m in ("gail+experts-stepwise-gate", "gail+common", "gail+gate")])
+    rows = tables.table5_rows(df, {2: REFS})
+    assert [r["setting"] for r in rows] == ["—"] * 3 + ["paper", "told", "several experts"]
+    md = tables.render(rows, tables.table5_paper, "Table V", "06_table5_beyond_paper", "quick", tmp_path, "t5")
+    header = next(line for line in md.splitlines() if line.startswith("| Method"))
+    assert header.startswith("| Method | Setting | Action prior c |")
+    assert "| GAIL+common dims (beyond paper; told), sa negatives, 3 → 2 joints | told |" in md
+    assert list(tables.read_table_csv(tmp_path / "t5.csv")["setting"]) == ["—"] * 3 + [
+        "paper", "told", "several experts"]

@@ -5,9 +5,9 @@ from xdimlib.imitation.methods import SharedExtractor, register
 
 @register
 class Fingertip(SharedExtractor):
-    """f_η sees only the fingertip's x and y."""
+    """f_η sees only the fingertip's x and y (it is told where they are)."""
 
-    name, label, paper = "fingertip", "{head}+fingertip", False
+    name, label, paper, setting = "fingertip", "{head}+fingertip", False, "told"
 
     def select(self, x, agent):  # agent is "se", "sa" or "ta"
         return x[..., self.layout(agent).fingertip[:2]]

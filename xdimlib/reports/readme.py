@@ -9,22 +9,24 @@ import sys
 import pandas as pd
 
 from ..core.budgets import project_root
+from ..imitation.methods import method_setting
 from ..pipeline.grids import TABLE5_JOINTS
 from .tables import read_table_csv
 
 BEGIN, END = "<!-- results-table:begin -->", "<!-- results-table:end -->"
-ROWS = (("gail+shaping+mmd", "sa", "paper setting", "the paper's best in its Table I: GAIL+StateShaping+MMD"),
-        ("gwil+raw", "—", "paper setting", "prior art: GWIL (Fickinger et al.)"),
-        ("gail+gate", "sa+ta", "paper setting", "beyond the paper: the learned gate, TA among the negatives"),
-        ("gail+common", "ta", "told", "beyond the paper: GAIL on the common dims, TA as the negatives"))
-"""The rows shown: (method, negatives, setting, what it is), each with the action prior c = 1 on every pair."""
+ROWS = (("gail+shaping+mmd", "sa", "the paper's best in its Table I: GAIL+StateShaping+MMD"),
+        ("gwil+raw", "—", "prior art: GWIL (Fickinger et al.)"),
+        ("gail+gate", "sa+ta", "beyond the paper: the learned gate, TA among the negatives"),
+        ("gail+common", "ta", "beyond the paper: GAIL on the common dims, TA as the negatives"))
+"""The rows shown: (method, negatives, what it is), each with the action prior c = 1 on every pair; the registry
+gives each its setting (``method_setting``)."""
 
 
 def results_table(table5: pd.DataFrame) -> str:
     """Markdown: a row per method of ``ROWS``, a column per pair, each cell 'r_z ± 95 % interval (final distance)'."""
     pairs = [f"{L} → {M}" for L, M in TABLE5_JOINTS]
     lines = ["| setting | method | " + " | ".join(pairs) + " |", "|---|---|" + "---|" * len(pairs)]
-    for method, negatives, setting, what in ROWS:
+    for method, negatives, what in ROWS:
         cells = []
         for L, M in TABLE5_JOINTS:
             row = table5[(table5["method"] == method) & (table5["negatives"] == negatives)
@@ -34,7 +36,7 @@ def results_table(table5: pd.DataFrame) -> str:
                 raise ValueError(f"Table V has {len(row)} rows of {method} ({negatives}) on {L} → {M}, expected one")
             r = row.iloc[0]
             cells.append(f"{r['ratio_zero_mean']:.2f} ± {r['ratio_zero_ci95']:.2f} ({r['final_distance_mean']:.3f})")
-        lines.append(f"| {setting} | {what} | " + " | ".join(cells) + " |")
+        lines.append(f"| {method_setting(method)} | {what} | " + " | ".join(cells) + " |")
     seeds = sorted({int(s) for s in table5["seeds"][table5["method"].notna()]})
     return "\n".join(lines + ["", f"r_z ± 95 % interval over {', '.join(map(str, seeds))} seeds (final distance); "
                               f"the target is r_z ≥ 0.8 and distance ≤ 0.05."])

@@ -15,7 +15,7 @@ import pandas as pd
 from scipy import stats
 
 from ..core import provenance
-from ..imitation.methods import adversarial, method_label
+from ..imitation.methods import SETTING_TEXT, adversarial, method_label, method_setting
 from ..pipeline.runs import safe_ratio
 
 PAPER_TABLE1 = {  # method: (cumulative reward, imitation rate %)
@@ -77,7 +77,7 @@ def baseline_rows(refs: dict[str, float], joints: int) -> list[dict]:
     for name, label in (("expert", "Expert (PPO, true reward)"), ("random", "Random agent"),
                         ("zero", "Zero action (do nothing)")):
         ret = refs[name]
-        out.append({"label": f"{label}, {joints} joints", "action_prior": "—", "negatives": "—", "seeds": 1,
+        out.append({"label": f"{label}, {joints} joints", "setting": "—", "action_prior": "—", "negatives": "—", "seeds": 1,
                     "return_mean": ret, "return_ci95": float("nan"),
                     "ratio_random_mean": safe_ratio(ret, refs["expert"], refs["random"], warn=False),
                     "ratio_random_ci95": float("nan"),
@@ -102,7 +102,7 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
     for r in rows:
         p_ret, p_ratio = paper(r)
         table.append({
-            "Method": r["label"], "Action prior c": r["action_prior"], "Negatives": r["negatives"],
+            "Method": r["label"], "Setting": r["setting"], "Action prior c": r["action_prior"], "Negatives": r["negatives"],
             "Seeds": r["seeds"],
             "Return": _fmt(r["return_mean"], r["return_ci95"]), "Paper return": _paper(p_ret),
             RATIO_COLUMNS["ratio_random"]: _fmt(r["ratio_random_mean"], r["ratio_random_ci95"], 100, 1),
@@ -119,7 +119,8 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
               "the zero-action policy as baseline; success: final fingertip–target distance < 0.02; "
               "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper); "
               "negatives: the discriminator's negatives, sa = the source agent (the paper), ta = the target "
-              "agent's own transitions (beyond the paper)."]
+              "agent's own transitions (beyond the paper); setting: what a method is given, "
+              + "; ".join(SETTING_TEXT.values()) + " (rows are grouped by setting, never ranked across them)."]
     undefined = [c for c in ("ratio_random", "ratio_zero") if any(not math.isfinite(r[f"{c}_mean"]) for r in rows)]
     if undefined:
         lines += ["", "— in " + " and ".join(RATIO_COLUMNS[c] for c in undefined) + ": undefined, since eq. (15) "
@@ -146,12 +147,14 @@ def _shown_negatives(r: dict) -> str:
 
 
 def _rows(df: pd.DataFrame, keys: list[str], label: Callable[[dict], str], paper_key: Callable[[dict], object]) -> list[dict]:
+    """One row per ``keys``, grouped by the methods' settings (``SETTING_TEXT``'s order), in ``keys``' order within."""
     rows = summarise(df, keys).to_dict("records")
     for r in rows:
+        r["setting"] = method_setting(r["method"]) if "method" in r else "paper"
         if "method" in r:
             r["negatives"] = _shown_negatives(r)
         r["label"], r["paper_key"] = label(r), paper_key(r)
-    return rows
+    return sorted(rows, key=lambda r: list(SETTING_TEXT).index(r["setting"]))
 
 
 def table1_rows(df: pd.DataFrame, refs: dict[str, float]) -> list[dict]:

@@ -60,6 +60,16 @@ ENTRY_POINTS = "xdimlib.methods"
 """The entry-point group of installed packages whose modules register methods when imported."""
 
 
+SETTING_TEXT = {
+    "paper": "the paper's setting: SE's demonstrations, SA in SE's environment, TA's environment without reward, "
+             "and each body's joint layout as state shaping needs it",
+    "told": "told the common dims: which dims the bodies share",
+    "several experts": "several experts: demonstrations of other bodies' reward-trained experts as well (the "
+                       "paper's future work)",
+}
+"""The information settings a method can be given, from least to most (tables group their rows in this order)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Method:
     """The components a method string names."""
@@ -76,12 +86,20 @@ class Method:
     def paper(self) -> bool:
         return all(c.paper for c in (self.head, self.extractor, self.aligner) if c is not None)
 
+    @property
+    def setting(self) -> str:
+        """The most its components are given (``SETTING_TEXT``'s order): 'paper', 'told' or 'several experts'."""
+        return max((c.setting for c in (self.head, self.extractor, self.aligner) if c is not None),
+                   key=list(SETTING_TEXT).index)
+
     def display(self, beyond_paper: bool = False) -> str:
-        """The tables' name, e.g. 'AIRL+StateShaping+DANN', 'GAIL+common dims (beyond paper)'; ``beyond_paper``
-        labels a paper method run with a setting the paper does not have."""
+        """The tables' and legends' name, e.g. 'AIRL+StateShaping+DANN', 'GAIL+common dims (beyond paper; told)';
+        ``beyond_paper`` labels a paper method run with choices the paper does not make (its setting unchanged)."""
         text = self.extractor.label.format(head=self.head.label)
         if self.aligner is not None:
             text += f"+{self.aligner.label}"
+        if self.setting != "paper":
+            return f"{text} (beyond paper; {self.setting})"
         return text if self.paper and not beyond_paper else f"{text} (beyond paper)"
 
     @property
@@ -168,6 +186,14 @@ def adversarial(text: str) -> bool:
         return parse_method(text).head.adversarial
     except ValueError:
         return True
+
+
+def method_setting(text: str) -> str:
+    """The setting of a method string (``Method.setting``; 'paper' where the registry no longer knows it)."""
+    try:
+        return parse_method(text).setting
+    except ValueError:
+        return "paper"
 
 
 def method_label(text: str, beyond_paper: bool = False) -> str:

@@ -88,6 +88,9 @@ class Component(nn.Module):
     """The tables' name (an extractor's holds ``{head}`` for the head's label)."""
     paper: ClassVar[bool] = True
     """Whether the paper has it (tables label the others 'beyond paper')."""
+    setting: ClassVar[str] = "paper"
+    """What it is given beyond the paper's setting (a key of ``methods.SETTING_TEXT``): 'paper', 'told' (which
+    dims the bodies share) or 'several experts' (demonstrations of other bodies' experts as well)."""
     SETTINGS: ClassVar[tuple[str, ...]] = ()
     """The names of the class constants that change results (part of every run's identity)."""
 

@@ -74,7 +74,7 @@ class Common(SharedExtractor):
     """Beyond the paper, told the layout: f_η sees only the joint-independent dims (fingertip and target), wherever
     each body's layout puts them; nothing is inserted."""
 
-    name, label, paper = "common", "{head}+common dims", False
+    name, label, paper, setting = "common", "{head}+common dims", False, "told"
 
     def select(self, x: Array, agent: AgentName) -> Array:
         return x[..., self.layout(agent).common]

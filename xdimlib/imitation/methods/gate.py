@@ -320,5 +320,6 @@ class StepwiseGate(Gate):
     settle half-way, after which TA alone is D's negatives."""
 
     name, label = "experts-stepwise-gate", "{head}+StateShaping+stepwise bounded all-experts gate"
+    setting = "several experts"
     spec = GateSpec(compared="se-expert", price="probe", second_expert="farthest", other_experts=True,
                     positives="experts", blur=True, bound=True, weighting="disagreement", settle_at=0.5)
