@@ -345,14 +345,14 @@ class PPO:
             perm = None if whole else torch.randperm(n, generator=self.generator)
             for start in range(0, n - c.minibatch_size + 1, c.minibatch_size):
                 if whole:
-                    x, act, logp, a, ret = x_all, b_act, b_logp, b_adv, b_ret
+                    x, act, logp, a, returns = x_all, b_act, b_logp, b_adv, b_ret
                 else:
                     mb = perm[start:start + c.minibatch_size]
-                    x, act, logp, a, ret = x_all[mb], b_act[mb], b_logp[mb], b_adv[mb], b_ret[mb]
+                    x, act, logp, a, returns = x_all[mb], b_act[mb], b_logp[mb], b_adv[mb], b_ret[mb]
                     a = (a - a.mean()) / (a.std() + 1e-8)
                 ratio = (gaussian_log_prob(self.agent.actor(x), self.agent.log_std, act) - logp).exp()
                 pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - c.clip_coef, 1 + c.clip_coef)).mean()
-                v_loss = 0.5 * (self.agent.critic(x).squeeze(-1) - ret).pow(2).mean()
+                v_loss = 0.5 * (self.agent.critic(x).squeeze(-1) - returns).pow(2).mean()
                 entropy = (self.agent.log_std + 0.5 + LOG_SQRT_2PI).sum()  # of a diagonal Gaussian
                 loss = pg_loss + c.vf_coef * v_loss - c.ent_coef * entropy
                 if not torch.isfinite(loss):
