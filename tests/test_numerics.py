@@ -73,3 +73,13 @@ def test_the_code_paths_are_part_of_every_runs_key():
     spec = {"kind": "expert", "seed": 0}
     assert cache.run_key(spec, numerics.PORTABLE_LABEL) != cache.run_key(spec, "native")
     assert cache.run_key(spec) == cache.run_key(spec, numerics.label())
+
+
+def test_torch_imported_before_xdimlib_counts_as_native_exactly_where_a_library_chose_other_paths():
+    out = python("import torch; " + RECORD)  # torch loads numpy too
+    if numerics.missing_features():
+        return
+    record = json.loads(out.stdout)
+    other = (record["torch_cpu_capability"], record["numpy_features"], record["mkl_branch"]) != ("AVX2", "X86_V3", "avx2")
+    assert (record["numerics"] == "native") == other
+    assert ("loaded before xdimlib" in out.stderr) == other
