@@ -101,6 +101,9 @@ def test_attention_is_logged_and_results_load(tiny_copy):
     assert sum(rows[-1][k] for k in att) == pytest.approx(1.0, abs=1e-5)
     df = runs.load_results(configs, TINY_BUDGET, tiny_copy)
     assert list(df["seed"]) == [0, 1] and {"method", "ta_ret", "ratio_zero", "wall_time_s"} <= set(df.columns)
+    expert = read_json(runs.expert_dir(runs.expert_config(3, 0, TINY_BUDGET), tiny_copy) / "final.json")
+    own = [read_json(runs.imitation_dir(c, TINY_BUDGET, tiny_copy) / "final.json")["env_steps"] for c in configs]
+    assert list(df["cost_env_steps"]) == [e + expert["env_steps"] + 100 * 50 for e in own]  # SE's expert and demos
     curves = runs.load_curves(configs, TINY_BUDGET, tiny_copy)
     assert len(curves) == 4 and "ref_expert" in curves
 

@@ -193,3 +193,13 @@ def test_every_row_names_its_setting_and_rows_are_grouped_by_it(tmp_path):
     assert "| GAIL+common dims (beyond paper; told), sa negatives, 3 → 2 joints | told |" in md
     assert list(tables.read_table_csv(tmp_path / "t5.csv")["setting"]) == ["—"] * 3 + [
         "paper", "told", "several experts"]
+
+
+def test_every_row_says_what_one_of_its_runs_cost_in_env_steps(tmp_path):
+    df = _runs(insert_value=0.0, expert_joints=3, agent_joints=2, method="gail+common")
+    df["cost_env_steps"] = [2_505_000, 2_505_000, 2_508_200]
+    rows = tables.table5_rows(df, {2: REFS})
+    assert [r.get("cost_env_steps") for r in rows] == [None] * 3 + [2_506_066]  # the mean over the row's runs
+    md = tables.render(rows, tables.table5_paper, "Table V", "06_table5_beyond_paper", "quick", tmp_path, "t5")
+    assert md.splitlines()[3].endswith("| Env steps per run |")
+    assert [line.rsplit("|", 2)[1].strip() for line in md.splitlines()[5:9]] == ["—", "—", "—", "2.51M"]

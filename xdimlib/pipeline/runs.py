@@ -30,7 +30,7 @@ from ..learn.experts import (
 )
 from ..learn.ppo import Agent, PPOConfig
 from ..learn.runloop import Schedule, train
-from ..sim.envs import StateLayout, check_num_joints
+from ..sim.envs import EPISODE_STEPS, StateLayout, check_num_joints
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
@@ -230,12 +230,21 @@ def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | Non
     return final
 
 
+def sources_env_steps(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> int:
+    """The env steps of what a run reads: the training of every expert whose demonstrations it takes (from their
+    final.json) and those demonstrations (``DEMO_EPISODES`` episodes each)."""
+    return sum(int(read_json(expert_dir(expert_config(j, 0, budget), results) / "final.json")["env_steps"])
+               + DEMO_EPISODES * EPISODE_STEPS for j in config.source_joints)
+
+
 def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
-    """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …"""
+    """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …, and
+    ``cost_env_steps``: the run's own env steps and those of every expert it reads (``sources_env_steps``)."""
     rows = []
     for c in configs:
         final = _finished_or_raise(c, budget, results)
-        rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"])})
+        rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"]),
+                     "cost_env_steps": int(final["env_steps"]) + sources_env_steps(c, budget, results)})
     return pd.DataFrame(rows)
 
 

@@ -65,6 +65,8 @@ def summarise(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     for key, group in df.groupby(keys, sort=False):
         key = key if isinstance(key, tuple) else (key,)
         row = dict(zip(keys, key), seeds=len(group), wall_time_s=float(group["wall_time_s"].mean()))
+        if "cost_env_steps" in group:  # what one run cost, the experts it reads included
+            row["cost_env_steps"] = int(group["cost_env_steps"].mean())
         for col in COLUMNS:
             row[f"{col}_mean"], row[f"{col}_ci95"] = ci95(group[SOURCE[col]].to_numpy())
         rows.append(row)
@@ -110,6 +112,7 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
             RATIO_COLUMNS["ratio_zero"]: _fmt(r["ratio_zero_mean"], r["ratio_zero_ci95"], 100, 1),
             "Final distance": _fmt(r["final_distance_mean"], r["final_distance_ci95"], 1, 3),
             "Success %": _fmt(r["success_mean"], r["success_ci95"], 100, 0),
+            "Env steps per run": f"{r['cost_env_steps'] / 1e6:.2f}M" if r.get("cost_env_steps") else "—",
         })
     md = pd.DataFrame(table)
     lines = [f"<!-- {header} -->", f"**{title}**", "",
@@ -119,7 +122,9 @@ def render(rows: list[dict], paper: Callable[[dict], tuple[float | None, float |
               "the zero-action policy as baseline; success: final fingertip–target distance < 0.02; "
               "action prior c: −c·Σa² added to the learned reward (0 = pure imitation, as in the paper); "
               "negatives: the discriminator's negatives, sa = the source agent (the paper), ta = the target "
-              "agent's own transitions (beyond the paper); setting: what a method is given, "
+              "agent's own transitions (beyond the paper); env steps per run: SA's and TA's, and the training and "
+              "demonstrations of every expert the run reads (TA's body's expert, which scores it, not counted); "
+              "setting: what a method is given, "
               + "; ".join(SETTING_TEXT.values()) + " (rows are grouped by setting, never ranked across them)."]
     undefined = [c for c in ("ratio_random", "ratio_zero") if any(not math.isfinite(r[f"{c}_mean"]) for r in rows)]
     if undefined:
