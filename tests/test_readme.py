@@ -1,5 +1,5 @@
-"""What the README promises: its results table is what ``figures/table5.csv`` renders, its library example runs as
-printed, and its install command resolves to the locked versions."""
+"""What the README and docs/usage.md promise: the README's results table is what ``figures/table5.csv`` renders;
+the library example of docs/usage.md runs as printed, and its install command resolves to the locked versions."""
 
 import json
 import re
@@ -40,15 +40,15 @@ def canonical(name: str) -> str:
 
 
 def _block(after: str, language: str) -> str:
-    """The first ``language`` code block of the README after the heading ``after``."""
-    text = (ROOT / "README.md").read_text()
+    """The first ``language`` code block of docs/usage.md after the heading ``after``."""
+    text = (ROOT / "docs" / "usage.md").read_text()
     section = text[text.index(after):]
     start = section.index(f"```{language}\n") + len(f"```{language}\n")
     return section[start:section.index("```", start)]
 
 
-def test_the_readmes_library_example_runs_as_printed(tmp_path):
-    code = _block("## As a library", "python")
+def test_the_library_example_of_the_usage_guide_runs_as_printed(tmp_path):
+    code = _block("### As a library", "python")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "(15,)"
@@ -64,10 +64,10 @@ def test_a_wrong_keyword_to_the_env_names_the_ones_it_takes():
 
 
 @pytest.mark.slow
-def test_the_readmes_install_command_resolves_to_the_locked_versions(tmp_path):
-    """The README's install line, as pip would carry it out in a fresh environment (a dry run that ignores what is
+def test_the_usage_guides_install_command_resolves_to_the_locked_versions(tmp_path):
+    """The install line of docs/usage.md, as pip would carry it out in a fresh environment (a dry run that ignores what is
     installed), installs every package at its locked version; it asks the package index, hence slow."""
-    command = _block("## As a library", "bash").split("#")[0].split()
+    command = _block("### As a library", "bash").split("#")[0].split()
     assert command[:2] == ["pip", "install"], command
     report = tmp_path / "report.json"
     out = subprocess.run([sys.executable, "-m", *command, "--dry-run", "--ignore-installed", "--quiet", "--report",
