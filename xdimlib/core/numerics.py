@@ -126,13 +126,10 @@ def verify() -> None:
     if _state["mode"] != "portable":
         return
     import torch
-    late = []
-    if torch.backends.cpu.get_cpu_capability() != "AVX2":
-        late.append(f"torch (CPU capability {torch.backends.cpu.get_cpu_capability()})")
-    if numpy_top_features() != "X86_V3":
-        late.append(f"numpy (loops up to {numpy_top_features()})")
-    if mkl_branch() not in ("avx2", "unknown"):
-        late.append(f"MKL (branch {mkl_branch()})")
+    capability, loops, branch = torch.backends.cpu.get_cpu_capability(), numpy_top_features(), mkl_branch()
+    late = [name for name, bad in ((f"torch (CPU capability {capability})", capability != "AVX2"),
+                                   (f"numpy (loops up to {loops})", loops != "X86_V3"),
+                                   (f"MKL (branch {branch})", branch not in ("avx2", "unknown"))) if bad]
     if late:
         _state.update(mode="native", reason=f"{' and '.join(late)} loaded before xdimlib")
         print(f"xdimlib: {_state['reason']}, so this process runs the machine's own code paths and its seeded "

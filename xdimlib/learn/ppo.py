@@ -136,15 +136,27 @@ class TanhMLP(nn.Module):
             nn.init.orthogonal_(layer.weight, g)
             nn.init.zeros_(layer.bias)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def folded(self) -> tuple[torch.Tensor, ...]:
+        """The layers' weights and biases with tanh's factor and offset folded in, as :func:`folded_mlp` takes them:
+        σ(2 z1) = σ(2 W1 x + 2 b1); 2 z2 = 4 W2 s + 2 (b2 − W2 1) with s = σ(2 z1); out = 2 W3 s + (b3 − W3 1).
+        The scalings fall on the (small) parameters, so that autograd scales no activation-sized gradient."""
         l1, l2, l3 = self.layers
-        flat = x.reshape(-1, x.shape[-1])
-        # the scalings fall on the (small) parameters, so that autograd scales no activation-sized gradient
-        s = torch.addmm(2 * l1.bias, flat, (2 * l1.weight).t()).sigmoid_()  # σ(2 z1)
-        # z2 = W2 (2s − 1) + b2, so 2 z2 = 4 W2 s + 2 (b2 − W2 1)
-        s = torch.addmm(2 * (l2.bias - l2.weight.sum(1)), s, (4 * l2.weight).t()).sigmoid_()
-        out = torch.addmm(l3.bias - l3.weight.sum(1), s, (2 * l3.weight).t())  # W3 (2s − 1) + b3
-        return out.reshape(*x.shape[:-1], out.shape[-1])
+        return (2 * l1.weight, 2 * l1.bias, 4 * l2.weight, 2 * (l2.bias - l2.weight.sum(1)),
+                2 * l3.weight, l3.bias - l3.weight.sum(1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return folded_mlp(self.folded(), x)
+
+
+def folded_mlp(folded: tuple[torch.Tensor, ...], x: torch.Tensor) -> torch.Tensor:
+    """A :class:`TanhMLP` on ``x`` (any leading dims) from its :meth:`TanhMLP.folded` parameters (folded once per
+    rollout where the parameters do not change: the rollout loop)."""
+    w1, b1, w2, b2, w3, b3 = folded
+    flat = x.reshape(-1, x.shape[-1])
+    s = torch.addmm(b1, flat, w1.t()).sigmoid_()
+    s = torch.addmm(b2, s, w2.t()).sigmoid_()
+    out = torch.addmm(b3, s, w3.t())
+    return out.reshape(*x.shape[:-1], out.shape[-1])
 
 
 class Agent(nn.Module):
@@ -287,9 +299,10 @@ class PPO:
         log_probs[:] = (-0.5 * noise.pow(2) - self.agent.log_std.detach() - LOG_SQRT_2PI).sum(-1).numpy()
         mean, inv_std = self.agent.normalizer()
         with torch.no_grad():
+            actor = self.agent.actor.folded()  # the policy does not change within a rollout
             for t in range(T):
                 x = ((torch.from_numpy(self._obs) - mean) * inv_std).clamp_(-10.0, 10.0)
-                actions[t] = (self.agent.actor(x) + std * noise[t]).numpy()
+                actions[t] = (folded_mlp(actor, x) + std * noise[t]).numpy()
                 obs[t], episode[t] = self._obs, self._episode
                 o, r, term, trunc, info = envs.step(clip_actions(actions[t]))
                 rewards[t], ctrl[t], dist[t], terminated[t] = r, info["reward_ctrl"], info["distance"], term

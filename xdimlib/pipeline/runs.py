@@ -230,22 +230,21 @@ def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | Non
     return final
 
 
-def sources_env_steps(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> int:
-    """The env steps of what a run reads: the training of every expert whose demonstrations it takes (from their
-    final.json) and those demonstrations (``DEMO_EPISODES`` episodes each)."""
-    return sum(int(read_json(expert_dir(expert_config(j, 0, budget), results) / "final.json")["env_steps"])
-               + DEMO_EPISODES * EPISODE_STEPS for j in config.source_joints)
+def expert_env_steps(joints: int, budget: str | Budget, results: str | Path | None = None) -> int:
+    """The env steps of a body's expert as a run reads it: its training (from its final.json) and its
+    demonstrations (``DEMO_EPISODES`` episodes)."""
+    final = read_json(expert_dir(expert_config(joints, 0, budget), results) / "final.json")
+    return int(final["env_steps"]) + DEMO_EPISODES * EPISODE_STEPS
 
 
 def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
     """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …, and
-    ``cost_env_steps``: the run's own env steps and those of every expert it reads (``sources_env_steps``)."""
-    rows = []
-    for c in configs:
-        final = _finished_or_raise(c, budget, results)
-        rows.append({**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"]),
-                     "cost_env_steps": int(final["env_steps"]) + sources_env_steps(c, budget, results)})
-    return pd.DataFrame(rows)
+    ``cost_env_steps``: the run's own env steps and those of every expert it reads (``expert_env_steps``)."""
+    finals = [_finished_or_raise(c, budget, results) for c in configs]
+    experts = {j: expert_env_steps(j, budget, results) for j in {j for c in configs for j in c.source_joints}}
+    return pd.DataFrame([{**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"]),
+                          "cost_env_steps": int(final["env_steps"]) + sum(experts[j] for j in c.source_joints)}
+                         for c, final in zip(configs, finals)])
 
 
 def load_curves(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
