@@ -7,8 +7,11 @@ import re
 import shutil
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
+import filelock
 import pytest
 import torch
 from conftest import TINY_BUDGET, kill_at_call
@@ -200,13 +203,41 @@ def test_a_held_lock_stops_a_run_told_not_to_wait(tiny_copy):
     assert not directory.exists()
 
 
+def _held_for(directory: Path, seconds: float) -> threading.Thread:
+    """A thread that holds ``directory``'s lock for ``seconds`` (another FileLock: another open file, as another
+    process has)."""
+    held = threading.Event()
+
+    def hold() -> None:
+        with filelock.FileLock(directory.with_name(directory.name + ".lock")):
+            held.set()
+            time.sleep(seconds)
+
+    thread = threading.Thread(target=hold)
+    thread.start()
+    held.wait()
+    return thread
+
+
+@pytest.mark.parametrize("hold_s, quiet_s, said", [(0.3, 5.0, False), (0.3, 0.05, True)])
+def test_a_wait_is_said_only_past_the_quiet_wait(tmp_path, monkeypatch, capsys, hold_s, quiet_s, said):
+    monkeypatch.setattr(cache, "QUIET_WAIT_S", quiet_s)
+    directory = tmp_path / "experts" / "expert-j2-s0-0123456789"
+    thread = _held_for(directory, hold_s)
+    with run_lock(directory):
+        pass
+    thread.join()
+    assert ("xdimlib: waiting for" in capsys.readouterr().err) is said
+
+
 WORKER = """
 import json, sys
 sys.path.insert(0, {tests!r})
 from conftest import register_tiny_budget
 register_tiny_budget()
-from xdimlib.pipeline import runs
+from xdimlib.pipeline import cache, runs
 from xdimlib.imitation.ail import AILConfig
+cache.QUIET_WAIT_S = 0.0  # say every wait: the run below is shorter than the quiet wait
 config = AILConfig.from_dict(json.loads({config!r}))
 final = runs.run_imitation(config, runs.imitation_inputs(config, "tiny", {results!r}, progress=False), {results!r},
                            progress=False)

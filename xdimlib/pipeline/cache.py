@@ -55,14 +55,20 @@ def run_dir(results: str | Path, kind: str, name: str, spec: dict) -> Path:
     return Path(results) / kind / f"{name}-{run_key(spec)}"
 
 
+QUIET_WAIT_S = 10.0
+"""How long a held lock is waited for before saying so: a process that reuses a finished run (sweep workers reading
+one expert's demonstrations at once) holds it for well under this; one that trains holds it for minutes."""
+
+
 @contextmanager
 def run_lock(directory: Path, wait: bool = True) -> Iterator[None]:
-    """Hold the run folder's lock; without ``wait`` a held lock raises RunLockedError at once."""
+    """Hold the run folder's lock; without ``wait`` a held lock raises RunLockedError at once. A wait longer than
+    ``QUIET_WAIT_S`` is said in one line."""
     directory.parent.mkdir(parents=True, exist_ok=True)
     lock = filelock.FileLock(directory.with_name(directory.name + ".lock"))
     try:
         try:
-            lock.acquire(timeout=0)
+            lock.acquire(timeout=QUIET_WAIT_S if wait else 0)
         except filelock.Timeout:
             if not wait:
                 raise
