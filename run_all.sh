@@ -3,6 +3,8 @@
 #   ./run_all.sh --test                     the test suite (what CI runs)
 #   ./run_all.sh --quick|--default|--paper  the notebook pipeline at that budget [--jobs N] [--seeds N] [--only NAME]
 #                                           [--scheduler local|tcp://HOST:8786] (runs on a Dask cluster)
+#   ./run_all.sh --confirm [--quick]        the confirmatory protocol's notebooks (notebooks/confirm, docs/protocol.md)
+#                                           at its budget, or as a quick smoke test; the same options
 #   ./run_all.sh --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]
 #                                           JupyterLab on notebooks/ with the project kernel, on 127.0.0.1:8888
 #                                           unless told otherwise (--allow-root only as root; the URL printed)
@@ -65,7 +67,8 @@ show_progress() {
 }
 
 run_pipeline() {
-  local budget=$1; shift
+  local budget=$1 set=$2; shift 2
+  local dir=notebooks${set:+/$set}
   local jobs="" seeds="" only="" scheduler=""
   while [[ $# -gt 0 ]]; do
     case $1 in
@@ -73,17 +76,17 @@ run_pipeline() {
       --seeds) [[ $# -ge 2 ]] || die "--seeds needs a number"; seeds=$2; shift 2 ;;
       --only) [[ $# -ge 2 ]] || die "--only needs a notebook name"; only=$2; shift 2 ;;
       --scheduler) [[ $# -ge 2 ]] || die "--scheduler needs 'local' or an address"; scheduler=$2; shift 2 ;;
-      *) die "unknown option for --$budget: $1" ;;
+      *) die "unknown option for --${set:-$budget}: $1" ;;
     esac
   done
   setup
   # a notebook's progress line at least every 10 s for a terminal's live line, every minute for a log
   if [[ -t 1 ]]; then export XDIM_PROGRESS_INTERVAL=${XDIM_PROGRESS_INTERVAL:-10}; fi
   "$PY" -m xdimlib.pipeline.parameters --budget "$budget" ${jobs:+--jobs "$jobs"} ${seeds:+--seeds "$seeds"} ${scheduler:+--scheduler "$scheduler"} || exit 2
-  [[ -z $only || -f notebooks/$only.ipynb ]] || die "--only: no notebook named $only in notebooks/"
+  [[ -z $only || -f $dir/$only.ipynb ]] || die "--only: no notebook named $only in $dir/"
   local figures=$ROOT/figures
   [[ $budget == quick ]] && figures=$ROOT/figures/quick
-  local executed=$figures/notebooks
+  local executed=$figures/notebooks${set:+/$set}
   mkdir -p "$executed"
   # the pipeline efficiency's bound: one core's raw mj_step rate, measured before anything runs
   local raw t0
@@ -92,11 +95,11 @@ run_pipeline() {
   local start=$SECONDS
   local ran=0
   shopt -s nullglob
-  for nb in notebooks/[0-9][0-9]_*.ipynb; do
+  for nb in "$dir"/[0-9][0-9]_*.ipynb; do
     local name
     name=$(basename "$nb" .ipynb)
     [[ -n $only && $name != "$only" ]] && continue
-    echo "run_all.sh: [$budget] $name"
+    echo "run_all.sh: [$budget] ${set:+$set/}$name"
     local args=(-p budget "$budget" -p figures_dir "$figures")
     [[ -n $jobs ]] && args+=(-p jobs "$jobs")
     [[ -n $seeds ]] && args+=(-p seeds "$seeds")  # seeds per row, a parameter of every notebook
@@ -118,7 +121,7 @@ run_pipeline() {
     ran=$((ran + 1))
   done
   if [[ $ran == 0 ]]; then
-    echo "run_all.sh: no notebooks in notebooks/ yet; ran the environment benchmark instead:"
+    echo "run_all.sh: no notebooks in $dir/ yet; ran the environment benchmark instead:"
     "$VENV/bin/xdim" bench envs --repeats 3
   fi
   echo "run_all.sh: ran $ran notebook(s) at budget '$budget' in $((SECONDS - start)) s"
@@ -144,7 +147,7 @@ lab_defaults() {
 # start signs it again. The arguments are the notary's settings, the same as the server's.
 trust_notebooks() {
   local nb found=()
-  for nb in notebooks/*.ipynb figures/notebooks/*.ipynb figures/quick/notebooks/*.ipynb; do
+  for nb in {notebooks,figures/notebooks,figures/quick/notebooks}{,/confirm}/*.ipynb; do
     if [[ -f $nb ]]; then found+=("$nb"); fi
   done
   [[ ${#found[@]} -gt 0 ]] || return 0
@@ -186,7 +189,8 @@ run_lab() {
 
 case ${1:-} in
   --test) shift; run_tests "$@" ;;
-  --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "$@" ;;
+  --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "" "$@" ;;
+  --confirm) shift; b=default; if [[ ${1:-} == --quick ]]; then b=quick; shift; fi; run_pipeline "$b" confirm "$@" ;;
   --lab) shift; run_lab "$@" ;;
-  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--seeds N] [--only NAME] [--scheduler local|ADDRESS] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
+  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--seeds N] [--only NAME] [--scheduler local|ADDRESS] | --confirm [--quick] [the same options] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
 esac

@@ -106,6 +106,8 @@ RUN_ALL_CASES = [
     ("--quick --seeds", ["--seeds needs a number"]),
     ("--quick --bogus 3", ["unknown option", "--bogus"]),
     ("--default --scheduler http://host", ["--scheduler", "'http://host'", "tcp://HOST:8786"]),
+    ("--confirm --paper", ["unknown option for --confirm", "--paper"]),
+    ("--confirm --quick --only 01_table1_methods", ["--only", "01_table1_methods", "notebooks/confirm/"]),
     ("--bogus", ["usage"]),
 ]
 

@@ -25,7 +25,7 @@ from xdimlib.pipeline.cache import RunLockedError, run_lock
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 CONFIG = AILConfig(method="gail+shaping", steps=800, ppo=SMALL_PPO, curve_episodes=4)
-ALTERNATIVES = {"method": "gail+common", "negatives": "ta", "insert_value": "random"}
+ALTERNATIVES = {"method": "gail+common", "negatives": "ta", "insert_value": "random", "other_demos": "own"}
 
 
 def variants(obj) -> dict[str, object]:
@@ -253,8 +253,9 @@ def test_two_processes_on_one_config_train_it_once(tiny_copy):
              for _ in range(2)]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [o[1][-500:] for o in outs]
-    waited = [o[1] for o in outs if "xdimlib: waiting for" in o[1]]
-    assert len(waited) == 1 and "another process is training run" in waited[0]  # the second said it waits
+    directory = runs.imitation_dir(config, TINY_BUDGET, tiny_copy)
+    waited = [o[1] for o in outs if f"another process is training run {directory};" in o[1]]
+    assert len(waited) == 1  # the second said it waits for the first
     first, second = (json.loads(o[0].strip().splitlines()[-1]) for o in outs)
     assert first == second  # the same wall time: one trained, the other reused its result
     # one header, every step once (two writers would interleave rows, which read_metrics refuses)

@@ -11,6 +11,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+"""The tables' pipeline (./run_all.sh --quick|--default|--paper)."""
+CONFIRM = sorted((ROOT / "notebooks" / "confirm").glob("[0-9][0-9]_*.ipynb"))
+"""The confirmatory protocol's (./run_all.sh --confirm)."""
+EVERY = NOTEBOOKS + CONFIRM
 VENV_BIN = Path(sys.executable).parent
 EXECUTED = ROOT / "figures" / "quick" / "notebooks"  # where ./run_all.sh --quick saves the executed notebooks
 WARNING = re.compile(r"\b\w*Warning\b:")  # how Python's warnings print: "<file>:<line>: UserWarning: <text>"
@@ -31,7 +35,7 @@ def test_the_notebooks_are_numbered_from_00_and_each_checked_table_is_written_by
         assert len(writers) == 1, f"{table} is written by {writers or 'no notebook'}"
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", EVERY, ids=lambda p: p.stem)
 def test_committed_without_outputs_with_parameters_and_project_kernel(path):
     nb = json.loads(path.read_text())
     code = [c for c in nb["cells"] if c["cell_type"] == "code"]
@@ -44,7 +48,7 @@ def test_committed_without_outputs_with_parameters_and_project_kernel(path):
     assert nb["metadata"]["kernelspec"]["name"] == "xdimlib"
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", EVERY, ids=lambda p: p.stem)
 def test_notebooks_hold_no_training_logic(path):
     source = "\n".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code")
     tree = ast.parse(source)
@@ -79,16 +83,17 @@ def _code(nb: dict) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.pipeline
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", EVERY, ids=lambda p: p.stem)
 def test_executed_quick_notebooks_have_no_errors_stderr_or_warnings(path):
-    executed = EXECUTED / path.name
+    command = "--confirm --quick" if path in CONFIRM else "--quick"
+    executed = EXECUTED / path.relative_to(ROOT / "notebooks")
     if not executed.exists():
         missing(f"{executed.relative_to(ROOT)} does not exist: the quick pipeline has not run it "
-                f"(./run_all.sh --quick; CI runs it before this test)")
+                f"(./run_all.sh {command}; CI runs it before this test)")
     nb = json.loads(executed.read_text())
     if _code(nb) != _code(json.loads(path.read_text())):
         missing(f"{executed.relative_to(ROOT)} was executed before {path.name} last changed: rerun "
-                f"./run_all.sh --quick --only {path.stem}")
+                f"./run_all.sh {command} --only {path.stem}")
     problems = []
     for i, cell in enumerate(nb["cells"]):
         for out in cell.get("outputs", []):
@@ -106,9 +111,9 @@ def test_executed_quick_notebooks_have_no_errors_stderr_or_warnings(path):
 def test_committed_notebooks_are_what_the_nbstripout_filter_makes_of_them():
     """Staging a notebook through the filter changes nothing: no outputs, and no spurious diff once installed."""
     pytest.importorskip("nbstripout", reason="nbstripout is installed by ./run_all.sh (requirements.lock)")
-    stripped = subprocess.run([sys.executable, "-m", "nbstripout", "-t", *map(str, NOTEBOOKS)], capture_output=True,
+    stripped = subprocess.run([sys.executable, "-m", "nbstripout", "-t", *map(str, EVERY)], capture_output=True,
                               text=True, check=True).stdout  # -t: each notebook stripped to stdout, in order
-    assert stripped == "".join(p.read_text() for p in NOTEBOOKS), \
+    assert stripped == "".join(p.read_text() for p in EVERY), \
         f"a notebook differs from its stripped form: run {VENV_BIN}/nbstripout notebooks/*.ipynb"
 
 

@@ -27,6 +27,25 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     assert trains_source_agent(grids.imitation_config("default", "gail+gate", negatives="ta"))
 
 
+def test_the_protocol_is_its_own_pipeline_on_seeds_and_experts_no_table_uses():
+    """docs/protocol.md's grid: four methods × five pairs × ten fresh seeds at 3M TA steps on the expert draw 100,
+    then the control's ten runs; no run of the tables' pipeline shares a seed or an expert draw with it."""
+    confirm, control = grids.confirm_configs("default"), grids.control_configs("default")
+    assert len(confirm) == len(set(confirm)) == 200 and len(control) == 10
+    assert {c.seed for c in confirm} == set(range(100, 110)) and {c.seed for c in control} == set(range(100, 105))
+    assert {(c.steps, c.expert_seed, c.action_prior) for c in confirm + control} == {(3_000_000, 100, 1.0)}
+    assert {c.other_demos for c in control} == {"own"} and {c.method for c in control} == {"gail+experts-stepwise-gate"}
+    assert set(grids.control_paired("default")) <= set(confirm)
+    tables = pipeline_configs("default")
+    assert not {c.seed for c in tables} & {c.seed for c in confirm} and {c.expert_seed for c in tables} == {0}
+    p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0}, "confirm")
+    assert p.runs == 210 and p.env_steps == sum(round(c.steps * (1 + source_agent_share(c))) for c in confirm + control)
+    smoke = grids.confirm_configs("quick")
+    assert len(smoke) == 20 and {c.seed for c in smoke} == {100} and len(grids.control_configs("quick")) == 2
+    with pytest.raises(ValueError, match="seeds must be from 1 to 10"):
+        grids.confirm_seeds("default", 11)
+
+
 def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_copy, capsys):
     """run_all.sh's closing line: env steps of the runs whose final.json was written during the pipeline, over
     cores × the raw rate; runs finished before it, and runs set aside, count nothing."""

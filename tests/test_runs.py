@@ -201,6 +201,35 @@ def test_the_stepwise_gate_trains_its_other_experts_and_is_checked_against_their
     assert "the demonstrations changed since this run was trained" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_a_new_expert_draw_and_own_demonstrations_are_what_the_run_reads(tiny_copy):
+    """``expert_seed`` trains and reads other experts (TA's reference too); ``other_demos='own'`` demonstrates the
+    other bodies on targets of their own (paired: the same target at every step of an episode as SE's)."""
+    paired = small("gail+experts-stepwise-gate", negatives="sa+ta", insert_value="on-manifold", steps=800,
+                   expert_seed=7)
+    own = dataclasses.replace(paired, other_demos="own")
+    assert runs.imitation_dir(paired, TINY_BUDGET, tiny_copy) != runs.imitation_dir(own, TINY_BUDGET, tiny_copy)
+    finals = sweeps.run_sweep([paired, own], TINY_BUDGET, tiny_copy, jobs=2)
+    experts = {j: runs.expert_config(j, 7, TINY_BUDGET) for j in (2, 3, 4, 5, 6)}
+    assert all((runs.expert_dir(e, tiny_copy) / "final.json").exists() for e in experts.values())
+    assert finals[0]["ref_expert"] == runs.reference_scores(2, TINY_BUDGET, tiny_copy, expert_seed=7)["expert"]
+    se = runs.load_demos(runs.demos_dir(experts[3], tiny_copy))
+    for j in (4, 5, 6):
+        seed = runs.DEMO_SEED + j * runs.OWN_DEMOS_STRIDE
+        on_se, on_own = (runs.load_demos(runs.demos_dir(experts[j], tiny_copy, seed=s)) for s in (runs.DEMO_SEED, seed))
+        target = lambda d: d.obs[:, 0, d.layout.target]  # noqa: E731
+        assert np.array_equal(target(on_se), target(se)) and not np.isclose(target(on_own), target(se)).all()
+        key = "second_demos_sha256" if j == 6 else f"other_demos_sha256_j{j}"
+        assert finals[0][key] == on_se.meta["sha256"] and finals[1][key] == on_own.meta["sha256"]
+    assert finals[0]["demos_sha256"] == finals[1]["demos_sha256"] == se.meta["sha256"]  # SE's stay on SE's targets
+    table = runs.load_results([paired, own], TINY_BUDGET, tiny_copy)
+    assert table["other_demos"].tolist() == ["paired", "own"] and table["expert_seed"].tolist() == [7, 7]
+    cost = sum(runs.expert_env_steps(experts[j], tiny_copy) for j in (3, 6, 4, 5))
+    assert table["cost_env_steps"].tolist() == [f["env_steps"] + cost for f in finals]
+    with pytest.raises(ValueError, match="other_demos='own' means nothing for gail\\+shaping"):
+        small("gail+shaping", other_demos="own").validate()
+
+
 def test_an_undefined_ratio_is_nan_with_a_line_on_stderr_unless_a_sweep_asks_not(capsys):
     assert runs.safe_ratio(-10.0, -4.0, -44.0) == pytest.approx(34 / 40) and capsys.readouterr().err == ""
     assert np.isnan(runs.safe_ratio(-10.0, -13.0, -12.0))  # the expert does not beat the zero-action policy

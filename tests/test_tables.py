@@ -203,3 +203,53 @@ def test_every_row_says_what_one_of_its_runs_cost_in_env_steps(tmp_path):
     md = tables.render(rows, tables.table5_paper, "Table V", "06_table5_beyond_paper", "quick", tmp_path, "t5")
     assert md.splitlines()[3].endswith("| Env steps per run |")
     assert [line.rsplit("|", 2)[1].strip() for line in md.splitlines()[5:9]] == ["—", "—", "—", "2.51M"]
+
+
+def _shifted(d: float, n: int = 10) -> np.ndarray:
+    """n values around 0.8 + d with a standard deviation of 0.1 · √(n / (n − 1))."""
+    return 0.8 + d + 0.1 * np.array([-1.0, 1.0] * (n // 2))
+
+
+def test_holm_steps_down_and_stops_at_the_first_pair_it_cannot_reject():
+    from scipy import stats
+    samples = [_shifted(0.0657), _shifted(0.143), _shifted(0.0703)]  # one-sided p ≈ 0.04, 0.001, 0.03
+    se = samples[0].std(ddof=1) / math.sqrt(10)
+    p = [stats.t.sf((v.mean() - 0.8) / se, 9) for v in samples]
+    assert p[1] < 0.05 / 3 < 0.05 / 2 < p[2] < p[0] < 0.05  # each alone would pass at 0.05
+    out = tables.holm_lower_bounds(samples)
+    assert [met for *_, met in out] == [False, True, False]  # the second step fails, so the third is not tested
+    assert [level for _, level, _ in out] == pytest.approx([0.05, 0.05 / 3, 0.05 / 2])
+    for v, (bound, level, _) in zip(samples, out):
+        assert bound == pytest.approx(v.mean() - stats.t.ppf(1 - level, 9) * se)
+    assert out[1][0] >= 0.8 > out[2][0]  # met exactly where the bound at its level clears 0.8
+    assert tables.holm_lower_bounds([np.array([0.95])]) == [(pytest.approx(float("nan"), nan_ok=True), 0.05, False)]
+
+
+def _protocol_runs(method: str, negatives: str, shift: dict[tuple[int, int], float], distance: float = 0.03,
+                   other_demos: str = "paired") -> pd.DataFrame:
+    return pd.DataFrame([{"method": method, "negatives": negatives, "insert_value": "on-manifold",
+                          "expert_joints": L, "agent_joints": M, "seed": 100 + i, "ratio_zero": r,
+                          "ta_final_distance": distance, "cost_env_steps": 4_500_000 + 12_000_000,
+                          "other_demos": other_demos}
+                         for (L, M), d in shift.items() for i, r in enumerate(_shifted(d))])
+
+
+def test_the_confirmatory_table_judges_each_pair_by_holm_and_the_distance_and_groups_by_setting():
+    pairs = {(3, 2): 0.143, (4, 2): 0.0}
+    df = pd.concat([_protocol_runs("gail+experts-stepwise-gate", "sa+ta", pairs),
+                    _protocol_runs("gail+gate", "sa+ta", pairs, distance=0.06)])
+    t = tables.confirm_rows(df)
+    assert t["setting"].tolist() == ["paper", "paper", "several experts", "several experts"]
+    assert t["pair"].tolist() == ["3 → 2", "4 → 2"] * 2 and (t["seeds"] == 10).all()
+    assert t["met"].tolist() == ["no", "no", "yes", "no"]  # the paper row fails on distance, 4 → 2 on r_z
+    assert t["env steps per run"].unique().tolist() == ["16.50M"]
+    assert t["r_z"].iloc[2].startswith("0.943 ± ")
+
+
+def test_the_control_needs_paired_demonstrations_only_where_own_is_clearly_worse():
+    paired = _protocol_runs("gail+experts-stepwise-gate", "sa+ta", {(3, 2): 0.1, (4, 2): 0.1})
+    same, verdict = tables.control_rows(paired, paired.assign(other_demos="own"))
+    assert verdict == "within noise of paired" and len(same) == 21 and same["pair"].iloc[-1] == "all"
+    worse = paired.assign(other_demos="own", ratio_zero=paired["ratio_zero"] - 0.3 + 0.01 * np.arange(20) % 0.05)
+    lines, verdict = tables.control_rows(paired, worse)
+    assert verdict == "needs paired demonstrations" and lines["difference"].iloc[-1].startswith("-0.")

@@ -26,8 +26,15 @@ EXPERT_JOINTS = (2, 3, 4, 5, 6)
 """The bodies notebook 00 trains experts for."""
 
 
-def pipeline_configs(budget: str) -> list[AILConfig]:
-    """Every imitation run of notebooks 01–06 at their default parameters, each once."""
+PIPELINES = ("tables", "confirm")
+"""``tables``: notebooks 00–06 (``./run_all.sh --quick|--default|--paper``); ``confirm``: the confirmatory
+protocol's (``./run_all.sh --confirm``)."""
+
+
+def pipeline_configs(budget: str, pipeline: str = "tables") -> list[AILConfig]:
+    """Every imitation run of the pipeline's notebooks at their default parameters, each once."""
+    if pipeline == "confirm":
+        return grids.confirm_configs(budget) + grids.control_configs(budget)
     seeds, beyond = seeds_for(budget, None), seeds_for(budget, None, beyond=True)
     configs = (grids.table1_configs(budget, seeds) + grids.table2_configs(budget, seeds)
                + grids.table3_configs(budget, seeds) + grids.table4_configs(budget, seeds)
@@ -62,6 +69,7 @@ def measure_rates(steps: int = 12_800) -> dict[str, float]:
 @dataclasses.dataclass(frozen=True)
 class Plan:
     budget: str
+    pipeline: str
     runs: int
     env_steps: int
     expert_env_steps: int
@@ -72,21 +80,24 @@ class Plan:
         return self.core_hours / cores
 
 
-def plan(budget: str, rates: dict[str, float]) -> Plan:
-    configs = pipeline_configs(budget)
+def plan(budget: str, rates: dict[str, float], pipeline: str = "tables") -> Plan:
+    """The pipeline's cost at ``rates``: its imitation runs, and one expert of every body (the protocol's are a draw of
+    their own, none of them cached by the tables' pipeline)."""
+    configs = pipeline_configs(budget, pipeline)
     env_steps = sum(run_env_steps(c) for c in configs)
     expert_steps = sum(get_budget(budget).expert_steps[j] for j in EXPERT_JOINTS)
     seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"]
-    return Plan(budget, len(configs), env_steps, expert_steps, seconds / 3600)
+    return Plan(budget, pipeline, len(configs), env_steps, expert_steps, seconds / 3600)
 
 
-def print_plans(budgets: tuple[str, ...], cores: tuple[int, ...], rates: dict[str, float]) -> None:
+def print_plans(budgets: tuple[str, ...], cores: tuple[int, ...], rates: dict[str, float],
+                pipeline: str = "tables") -> None:
     print(f"measured on one core here: imitation {rates['imitation']:,.0f} env-steps/s (SA + TA + discriminator), "
           f"expert PPO {rates['expert']:,.0f} env-steps/s")
     for name in budgets:
-        p = plan(name, rates)
+        p = plan(name, rates, pipeline)
         walls = ", ".join(f"{n} cores {p.wall_hours(n):,.1f} h" for n in cores)
-        print(f"budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
+        print(f"{'the confirmatory protocol, ' if pipeline == 'confirm' else ''}budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
               f"experts), {p.core_hours:,.1f} core-hours; wall time {walls}")
 
 

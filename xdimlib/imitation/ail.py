@@ -39,6 +39,12 @@ NEGATIVES = ("sa", "ta", "sa+ta")
 """Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond
 the paper: D then scores the states TA reaches, not an extrapolation from SA's), or both."""
 
+OTHER_DEMOS = ("paired", "own")
+"""How other bodies' experts are demonstrated (``AILConfig.other_demos``)."""
+
+LATER_FIELDS = {"expert_seed": 0, "other_demos": "paired"}
+"""AILConfig's fields added after runs were cached, with the defaults those runs had (``AILConfig.to_dict``)."""
+
 
 class Demonstrations(Protocol):
     """An expert's demonstrations as the trainer reads them (``experts.Demos`` is one): arrays (episodes, steps, ...)."""
@@ -72,6 +78,13 @@ class AILConfig:
     """Env steps per agent (SA and TA each)."""
     seed: int = 0
     """The run's seed: every random draw comes from its streams (``seeds.IMITATION_STREAMS``)."""
+    expert_seed: int = 0
+    """The draw of every expert the run reads, SE's, the other bodies' and TA's reference (each trained with this
+    seed): 0 in every table; the confirmatory protocol draws new ones."""
+    other_demos: str = "paired"
+    """How the other bodies' experts a method reads are demonstrated: 'paired', on SE's demonstration targets (one
+    demonstration seed: step t of episode e has the same target in every body's demonstrations); 'own', each body on
+    targets of its own, so that no step of one body's demonstrations pairs with a step of another's."""
     curve_points: int = 20
     """Evaluations of TA over the run (the learning curves)."""
     curve_episodes: int = 20
@@ -110,6 +123,12 @@ class AILConfig:
             raise ValueError(f"negatives must be one of {', '.join(NEGATIVES)}, got {self.negatives!r}")
         options.steps(self.steps)
         options.seed(self.seed)
+        options.seed(self.expert_seed, "expert_seed")
+        if self.other_demos not in OTHER_DEMOS:
+            raise ValueError(f"other_demos must be one of {', '.join(OTHER_DEMOS)}, got {self.other_demos!r}")
+        if self.other_demos != "paired" and len(self.source_joints) == 1:
+            raise ValueError(f"other_demos={self.other_demos!r} means nothing for {self.method}: it reads no other "
+                             "body's expert")
         for name in ("curve_points", "curve_episodes", "checkpoints"):
             options.positive_int(getattr(self, name), name)
         if self.attention and not method.extractor.shared:
@@ -126,7 +145,9 @@ class AILConfig:
         self.ppo.validate()
 
     def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
+        """The config as JSON; a field added after runs were cached (``LATER_FIELDS``) is left out at its default,
+        so that those runs keep their keys."""
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k not in LATER_FIELDS or v != LATER_FIELDS[k]}
         d["insert_slot"] = list(d["insert_slot"]) if isinstance(d["insert_slot"], tuple) else d["insert_slot"]
         return d
 

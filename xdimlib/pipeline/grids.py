@@ -3,6 +3,8 @@ at a budget."""
 
 from __future__ import annotations
 
+import dataclasses
+
 from ..core.budgets import get_budget
 from ..imitation.ail import AILConfig
 from ..imitation.methods import parse_method
@@ -80,3 +82,70 @@ def table5_configs(budget: str, seeds: int, action_prior: float = 1.0,
     cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
     return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
             for L, M, c in cells for m, fields in table5_rows_on(L, M) for s in range(seeds)]
+
+
+# --- the confirmatory protocol (docs/protocol.md): frozen before its runs; a change here is a new protocol ---
+
+CONFIRM_ROWS = (
+    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}),
+    ("gail+common", {"negatives": "ta"}),
+    ("gail+experts-stepwise-gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}),
+    ("gwil+raw", {}),
+)
+"""The protocol's methods, as (method, settings): the candidate of the paper setting (the learned gate), the told
+reference (``common``, TA negatives), the candidate of the several-experts setting (the stepwise gate) and the
+prior-art reference (GWIL). Every other setting is every table's default."""
+CONFIRM_JOINTS = TABLE5_JOINTS
+"""3 → 2, then the four Table IV pairs."""
+CONFIRM_SEEDS = tuple(range(100, 110))
+"""Ten run seeds no run had used before the protocol (every earlier run used seeds 0–19)."""
+CONFIRM_EXPERT_SEED = 100
+"""The draw of every expert the protocol's runs read (SE's, the other bodies', TA's reference): every earlier run
+read draw 0."""
+CONFIRM_STEPS = 3_000_000
+"""TA's env steps per run (SA's as the method takes them), for every method."""
+CONFIRM_ACTION_PRIOR = 1.0
+"""c of every row (Table I's and Table V's setting)."""
+CONTROL_JOINTS = ((3, 2), (4, 2))
+"""The pairs of the control for what the several-experts candidate assumes (its other experts demonstrated on
+targets of their own)."""
+CONTROL_SEEDS = CONFIRM_SEEDS[:5]
+
+
+CONFIRM_BUDGET = "default"
+"""The budget of the protocol's experts. At any other budget the grid runs with that budget's experts, steps and
+one seed: a smoke test of the grid (the quick pipeline's), not a result."""
+
+
+def _confirm_config(budget: str, method: str, fields: dict, seed: int, L: int, M: int, **more) -> AILConfig:
+    """One protocol run (``CONFIRM_BUDGET``'s description)."""
+    steps = {"steps": CONFIRM_STEPS} if budget == CONFIRM_BUDGET else {}
+    return imitation_config(budget, method, seed, expert_joints=L, agent_joints=M, action_prior=CONFIRM_ACTION_PRIOR,
+                            expert_seed=CONFIRM_EXPERT_SEED, **steps, **fields, **more)
+
+
+def confirm_seeds(budget: str, seeds: int | None = None) -> tuple[int, ...]:
+    """The protocol's seeds: all ten at ``CONFIRM_BUDGET``, the first at another, or the first ``seeds``."""
+    n = seeds if seeds is not None else (len(CONFIRM_SEEDS) if budget == CONFIRM_BUDGET else 1)
+    if not 1 <= n <= len(CONFIRM_SEEDS):
+        raise ValueError(f"seeds must be from 1 to {len(CONFIRM_SEEDS)} (the protocol's seeds), got {seeds!r}")
+    return CONFIRM_SEEDS[:n]
+
+
+def confirm_configs(budget: str, seeds: int | None = None) -> list[AILConfig]:
+    """The protocol's runs: every method of ``CONFIRM_ROWS`` on every pair and seed."""
+    return [_confirm_config(budget, m, fields, s, L, M)
+            for L, M in CONFIRM_JOINTS for m, fields in CONFIRM_ROWS for s in confirm_seeds(budget, seeds)]
+
+
+def control_configs(budget: str, seeds: int | None = None) -> list[AILConfig]:
+    """The control: the several-experts candidate with its other experts demonstrated on targets of their own, on
+    ``CONTROL_JOINTS`` and the first five protocol seeds (compared with the same seeds' protocol runs)."""
+    method, fields = CONFIRM_ROWS[2]
+    return [_confirm_config(budget, method, fields, s, L, M, other_demos="own")
+            for L, M in CONTROL_JOINTS for s in confirm_seeds(budget, seeds) if s in CONTROL_SEEDS]
+
+
+def control_paired(budget: str, seeds: int | None = None) -> list[AILConfig]:
+    """The protocol runs the control compares with: ``control_configs`` with the other experts paired."""
+    return [dataclasses.replace(c, other_demos="paired") for c in control_configs(budget, seeds)]

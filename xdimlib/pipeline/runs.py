@@ -74,26 +74,35 @@ def get_expert(config: ExpertConfig, results: str | Path | None = None, progress
     return directory, final
 
 
+def demos_dir(config: ExpertConfig, results: str | Path | None = None, episodes: int = DEMO_EPISODES,
+              seed: int = DEMO_SEED) -> Path:
+    """The folder of the expert's demonstrations on ``seed``'s targets: ``demos-<episodes>`` on the demonstration
+    seed every body shares, ``demos-<episodes>-seed<seed>`` on another."""
+    return expert_dir(config, results) / (f"demos-{episodes}" + ("" if seed == DEMO_SEED else f"-seed{seed}"))
+
+
 def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes: int = DEMO_EPISODES,
-              progress: bool = True, wait: bool = True) -> Path:
-    """The cached demonstrations (D_SE) of the expert for ``config``; made if missing, remade if damaged."""
+              progress: bool = True, wait: bool = True, seed: int = DEMO_SEED) -> Path:
+    """The cached demonstrations (D_SE) of the expert for ``config`` on ``seed``'s targets; made if missing, remade
+    if damaged."""
     directory, _ = get_expert(config, results, progress, wait)
-    demos = directory / f"demos-{episodes}"
+    demos = demos_dir(config, results, episodes, seed)
     with run_lock(directory, wait):
         try:
             load_demos(demos)
         except FileNotFoundError:
-            make_demos(directory, demos, episodes)
+            make_demos(directory, demos, episodes, seed)
         except CorruptFileError as err:
             move_aside(demos, str(err), then="remaking them")
-            make_demos(directory, demos, episodes)
+            make_demos(directory, demos, episodes, seed)
     return demos
 
 
 def reference_scores(joints: int, budget: str | Budget, results: str | Path | None = None, wait: bool = True,
-                     progress: bool = False) -> dict[str, float]:
-    """Expert (trained on this body with the true reward), random and zero-action returns on the evaluation targets."""
-    _, final = get_expert(expert_config(joints, 0, budget), results, progress=progress, wait=wait)
+                     progress: bool = False, expert_seed: int = 0) -> dict[str, float]:
+    """Expert (trained on this body with the true reward; draw ``expert_seed``), random and zero-action returns on
+    the evaluation targets."""
+    _, final = get_expert(expert_config(joints, expert_seed, budget), results, progress=progress, wait=wait)
     base = baselines(joints)
     return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
             "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
@@ -116,6 +125,25 @@ class ImitationInputs:
     refs: dict[str, float]
 
 
+OWN_DEMOS_STRIDE = 10_000
+"""With ``other_demos='own'`` body j is demonstrated on the targets of seed DEMO_SEED + j · OWN_DEMOS_STRIDE (100
+episodes each: no two bodies' target sets overlap)."""
+
+
+def sources(config: AILConfig, budget: str | Budget) -> dict[int, tuple[ExpertConfig, int]]:
+    """The demonstrations a run reads, by body (SE's first): the expert of draw ``config.expert_seed`` and the
+    demonstration seed, DEMO_SEED for SE and, unless ``config.other_demos`` is 'own', for every other body too."""
+    own = config.other_demos == "own"
+    return {j: (expert_config(j, config.expert_seed, budget),
+                DEMO_SEED + j * OWN_DEMOS_STRIDE if own and j != config.expert_joints else DEMO_SEED)
+            for j in config.source_joints}
+
+
+def reference_expert(config: AILConfig, budget: str | Budget) -> ExpertConfig:
+    """The expert of TA's body whose return eq. (15) scores TA against."""
+    return expert_config(config.agent_joints, config.expert_seed, budget)
+
+
 def source_keys(config: AILConfig) -> dict[str, int]:
     """The experts whose demonstrations a run reads: final.json's sha256 key of each → its joints."""
     extractor, L = config.components.extractor, config.expert_joints
@@ -127,15 +155,16 @@ def source_keys(config: AILConfig) -> dict[str, int]:
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
                      progress: bool = True, wait: bool = True) -> ImitationInputs:
     """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
-    sources = {j: load_demos(get_demos(expert_config(j, 0, budget), results, progress=progress, wait=wait))
-               for j in config.source_joints}
-    refs = reference_scores(config.agent_joints, budget, results, wait, progress)
-    return ImitationInputs(get_budget(budget), sources, refs)
+    demos = {j: load_demos(get_demos(expert, results, progress=progress, wait=wait, seed=seed))
+             for j, (expert, seed) in sources(config, budget).items()}
+    refs = reference_scores(config.agent_joints, budget, results, wait, progress, config.expert_seed)
+    return ImitationInputs(get_budget(budget), demos, refs)
 
 
-def _demos_spec(joints: int, budget: str | Budget) -> dict:
+def _demos_spec(source: tuple[ExpertConfig, int]) -> dict:
     """The identity of a body's demonstrations: its expert's, how many episodes, on which seed."""
-    return {"expert": expert_spec(expert_config(joints, 0, budget)), "episodes": DEMO_EPISODES, "seed": DEMO_SEED}
+    expert, seed = source
+    return {"expert": expert_spec(expert), "episodes": DEMO_EPISODES, "seed": seed}
 
 
 def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
@@ -144,10 +173,11 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     settings = config.components.settings()
     extractor, L = config.components.extractor, config.expert_joints
     second, others = extractor.second_joints(L), extractor.other_joints(L, config.agent_joints)
+    read = sources(config, budget)
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
-            "demos": _demos_spec(L, budget), **({"second_demos": _demos_spec(second, budget)} if second else {}),
-            **({"other_demos": {str(j): _demos_spec(j, budget) for j in others}} if others else {}),
-            "reference": expert_spec(expert_config(config.agent_joints, 0, budget)), "evaluation": EVALUATION}
+            "demos": _demos_spec(read[L]), **({"second_demos": _demos_spec(read[second])} if second else {}),
+            **({"other_demos": {str(j): _demos_spec(read[j]) for j in others}} if others else {}),
+            "reference": expert_spec(reference_expert(config, budget)), "evaluation": EVALUATION}
 
 
 def imitation_dir(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> Path:
@@ -215,9 +245,10 @@ def finished_imitation(config: AILConfig, budget: str | Budget, results: str | P
     Where its demonstrations are missing or damaged the run cannot be checked against them: None,
     and the run folder stays as it is (remaking the demos lets the run verify, or not, next time).
     """
+    read = sources(config, budget)
     try:
-        shas = {key: read_json(expert_dir(expert_config(j, 0, budget), results) / f"demos-{DEMO_EPISODES}"
-                               / "demos.json")["sha256"] for key, j in source_keys(config).items()}
+        shas = {key: read_json(demos_dir(read[j][0], results, seed=read[j][1]) / "demos.json")["sha256"]
+                for key, j in source_keys(config).items()}
     except (FileNotFoundError, CorruptFileError, KeyError, TypeError):
         return None
     return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(shas))
@@ -230,10 +261,10 @@ def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | Non
     return final
 
 
-def expert_env_steps(joints: int, budget: str | Budget, results: str | Path | None = None) -> int:
+def expert_env_steps(expert: ExpertConfig, results: str | Path | None = None) -> int:
     """The env steps of a body's expert as a run reads it: its training (from its final.json) and its
     demonstrations (``DEMO_EPISODES`` episodes)."""
-    final = read_json(expert_dir(expert_config(joints, 0, budget), results) / "final.json")
+    final = read_json(expert_dir(expert, results) / "final.json")
     return int(final["env_steps"]) + DEMO_EPISODES * EPISODE_STEPS
 
 
@@ -241,10 +272,12 @@ def load_results(configs: list[AILConfig], budget: str, results: str | Path | No
     """One row per finished run of ``configs``: method, joints, slot, value, seed, returns, ratios, distance, …, and
     ``cost_env_steps``: the run's own env steps and those of every expert it reads (``expert_env_steps``)."""
     finals = [_finished_or_raise(c, budget, results) for c in configs]
-    experts = {j: expert_env_steps(j, budget, results) for j in {j for c in configs for j in c.source_joints}}
+    read = [[expert for expert, _ in sources(c, budget).values()] for c in configs]
+    cost = {expert: expert_env_steps(expert, results) for experts in read for expert in experts}
     return pd.DataFrame([{**final, "insert_slot": str(final["insert_slot"]), "insert_value": str(final["insert_value"]),
-                          "cost_env_steps": int(final["env_steps"]) + sum(experts[j] for j in c.source_joints)}
-                         for c, final in zip(configs, finals)])
+                          "expert_seed": c.expert_seed, "other_demos": c.other_demos,
+                          "cost_env_steps": int(final["env_steps"]) + sum(cost[e] for e in experts)}
+                         for c, final, experts in zip(configs, finals, read)])
 
 
 def load_curves(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
@@ -345,7 +378,7 @@ def source_expert_dir(run: str | Path) -> Path:
     """The folder of the expert whose demonstrations a finished imitation run imitated (in the same results folder)."""
     run = Path(run)
     config, budget = read_json(run / "config.json")["ail"], read_json(run / "final.json")["budget"]
-    return expert_dir(expert_config(config["expert_joints"], 0, budget), run.parent.parent)
+    return expert_dir(expert_config(config["expert_joints"], config.get("expert_seed", 0), budget), run.parent.parent)
 
 
 def catalogue(results: str | Path | None = None) -> pd.DataFrame:

@@ -25,8 +25,9 @@ from ..core.progress import LIVE_REFRESH_S, Progress
 from ..core.storage import read_json
 from ..imitation.ail import AILConfig, run_env_steps
 from ..learn.evaluate import baselines
-from ..learn.experts import DEMO_EPISODES, ExpertConfig
+from ..learn.experts import DEMO_SEED, ExpertConfig
 from .runs import (
+    demos_dir,
     expert_config,
     expert_dir,
     finished_imitation,
@@ -34,7 +35,9 @@ from .runs import (
     get_demos,
     get_expert,
     imitation_inputs,
+    reference_expert,
     run_imitation,
+    sources,
 )
 
 
@@ -46,9 +49,10 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
-def _expert_job(config: ExpertConfig, results: str) -> None:
+def _expert_job(config: ExpertConfig, results: str, demo_seeds: tuple[int, ...] = (DEMO_SEED,)) -> None:
     _init_worker()  # every job sets up what it needs: a cluster's workers run no initialiser
-    get_demos(config, results, progress=False)
+    for seed in demo_seeds:
+        get_demos(config, results, progress=False, seed=seed)
 
 
 def _imitation_job(config: AILConfig, budget: Budget, results: str) -> dict:
@@ -79,10 +83,21 @@ def scheduler_executor(scheduler: str | None, jobs: int) -> Iterator[Executor | 
             yield client.get_executor(pure=False)
 
 
-def demos_ready(config: ExpertConfig, results: str | Path | None) -> bool:
-    """Whether the cache holds the expert of ``config`` and its demonstrations."""
-    directory = expert_dir(config, results)
-    return (directory / "final.json").exists() and (directory / f"demos-{DEMO_EPISODES}" / "demos.json").exists()
+def demos_ready(config: ExpertConfig, results: str | Path | None, demo_seeds: tuple[int, ...] = (DEMO_SEED,)) -> bool:
+    """Whether the cache holds the expert of ``config`` and its demonstrations on each of ``demo_seeds``."""
+    return (expert_dir(config, results) / "final.json").exists() and all(
+        (demos_dir(config, results, seed=seed) / "demos.json").exists() for seed in demo_seeds)
+
+
+def experts_needed(configs: list[AILConfig], budget: Budget) -> dict[ExpertConfig, tuple[int, ...]]:
+    """Every expert the runs of ``configs`` read (their sources and TA's reference), each with the demonstration
+    seeds they read it on (every expert is demonstrated on the common seed)."""
+    needed: dict[ExpertConfig, set[int]] = {}
+    for c in configs:
+        for expert, seed in sources(c, budget).values():
+            needed.setdefault(expert, {DEMO_SEED}).add(seed)
+        needed.setdefault(reference_expert(c, budget), {DEMO_SEED})
+    return {e: tuple(sorted(seeds)) for e, seeds in sorted(needed.items(), key=lambda kv: (kv[0].seed, kv[0].joints))}
 
 
 Task = tuple[Callable, tuple, int]
@@ -146,10 +161,9 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
     for c in configs:
         c.validate()  # every config is checked before anything trains
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
-    experts = [j for j in sorted({j for c in configs for j in (*c.source_joints, c.agent_joints)})
-               if not demos_ready(expert_config(j, 0, budget), results)]
+    experts = {e: seeds for e, seeds in experts_needed(configs, budget).items() if not demos_ready(e, results, seeds)}
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
-    phases = [[(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in experts],
+    phases = [[(_expert_job, (e, results, seeds), e.total_steps) for e, seeds in experts.items()],
               [(_imitation_job, (c, budget, results), run_env_steps(c)) for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
         execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
@@ -157,17 +171,19 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
 
 
 def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
-                  jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None) -> pd.DataFrame:
-    """Train (cached) the experts and demos of every body, then tabulate them beside the random and zero-action baselines."""
+                  jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None,
+                  seed: int = 0) -> pd.DataFrame:
+    """Train (cached) the experts (draw ``seed``) and demos of every body, then tabulate them beside the random and
+    zero-action baselines."""
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
-    phase = [(_expert_job, (expert_config(j, 0, budget), results), budget.expert_steps[j]) for j in joints
-             if not demos_ready(expert_config(j, 0, budget), results)]
+    experts = [expert_config(j, seed, budget) for j in joints]
+    phase = [(_expert_job, (e, results), e.total_steps) for e in experts if not demos_ready(e, results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
         execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
     rows = []
-    for j in joints:
-        directory, final = get_expert(expert_config(j, 0, budget), results, progress=False)
-        demos = read_json(directory / f"demos-{DEMO_EPISODES}" / "demos.json")
+    for j, expert in zip(joints, experts):
+        _, final = get_expert(expert, results, progress=False)
+        demos = read_json(demos_dir(expert, results) / "demos.json")
         base = baselines(j)
         rows.append({"joints": j, "expert_return": final["eval_ret"], "expert_final_distance": final["eval_final_distance"],
                      "expert_success": final["eval_success_rate"], "expert_ctrl": final["eval_ret_ctrl"],

@@ -281,3 +281,89 @@ def write_frame(df: pd.DataFrame, out_dir: str | Path, name: str, notebook: str,
     with open(out_dir / f"{name}.csv", "w") as f:
         f.write(f"# {header}\n")
         df.to_csv(f, index=False)
+
+
+# --- the confirmatory protocol (docs/protocol.md) ---------------------------------------------------------------
+
+TARGET_R_Z = 0.8
+"""What counts as met: the lower bound on mean r_z at least this, ..."""
+TARGET_DISTANCE = 0.05
+"""... and the mean final distance at most this."""
+ALPHA = 0.05
+
+
+def holm_lower_bounds(samples: list[np.ndarray], threshold: float = TARGET_R_Z,
+                      alpha: float = ALPHA) -> list[tuple[float, float, bool]]:
+    """Holm's step-down test of 'mean > threshold' over the samples (one per pair): per sample (the one-sided lower
+    t-bound on its mean at the level its step tests it, that level, whether the step rejects 'mean ≤ threshold').
+
+    Samples are ordered by their one-sided p-value; the k-th of m (from 0) is tested at alpha / (m − k) and only
+    while every smaller p-value was rejected. Its bound is mean − t(1 − level, n − 1) · s / √n; a sample with fewer
+    than two values has no bound (NaN) and is not met."""
+    def p_value(v: np.ndarray) -> float:
+        if len(v) < 2 or v.std(ddof=1) == 0:
+            return 0.0 if len(v) >= 2 and v.mean() > threshold else 1.0
+        return float(stats.t.sf((v.mean() - threshold) / (v.std(ddof=1) / math.sqrt(len(v))), len(v) - 1))
+
+    values = [np.asarray(v, dtype=float)[np.isfinite(v)] for v in samples]
+    order = sorted(range(len(values)), key=lambda i: p_value(values[i]))
+    out: list[tuple[float, float, bool]] = [(float("nan"), float("nan"), False)] * len(values)
+    rejecting = True
+    for k, i in enumerate(order):
+        v, level = values[i], alpha / (len(values) - k)
+        bound = float("nan") if len(v) < 2 else \
+            float(v.mean() - stats.t.ppf(1 - level, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
+        rejecting = rejecting and p_value(v) <= level
+        out[i] = (bound, level, rejecting)
+    return out
+
+
+CONFIRM_KEYS = ["method", "negatives", "insert_value"]
+
+
+def _confirm_label(r: dict) -> str:
+    return _table5_label({**r, "negatives": _shown_negatives(r), "expert_joints": "L", "agent_joints": "M"}
+                         ).removesuffix(", L → M joints")
+
+
+def confirm_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """The confirmatory table: one row per setting, method and pair, with its seeds, mean r_z ± 95 % t-interval, the
+    Holm lower bound over the method's pairs and its level, the mean final distance, whether the target is met (the
+    bound ≥ TARGET_R_Z and the mean distance ≤ TARGET_DISTANCE) and what one run cost in env steps."""
+    rows = []
+    for _, runs in df.groupby(CONFIRM_KEYS, sort=False):
+        pairs = list(runs.groupby(["expert_joints", "agent_joints"], sort=False))
+        bounds = holm_lower_bounds([g["ratio_zero"].to_numpy() for _, g in pairs])
+        for ((L, M), g), (bound, level, rejected) in zip(pairs, bounds):
+            first = g.iloc[0].to_dict()
+            r_z, half = ci95(g["ratio_zero"].to_numpy())
+            distance = float(g["ta_final_distance"].mean())
+            rows.append({"setting": method_setting(first["method"]), "method": _confirm_label(first),
+                         "pair": f"{L} → {M}", "seeds": len(g), "r_z": _fmt(r_z, half, 1, 3),
+                         "lower bound (Holm)": f"{bound:.3f}" if math.isfinite(bound) else "—",
+                         "level": f"{level:.4f}", "final distance": distance,
+                         "met": "yes" if rejected and distance <= TARGET_DISTANCE else "no",
+                         "env steps per run": f"{g['cost_env_steps'].mean() / 1e6:.2f}M"})
+    order = list(SETTING_TEXT)
+    return pd.DataFrame(rows).sort_values("setting", key=lambda s: s.map(order.index), kind="stable")
+
+
+def control_rows(paired: pd.DataFrame, own: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """The control: per pair and seed, r_z with the other experts demonstrated on SE's targets (paired) and on their
+    own, and their difference; then the mean difference ± 95 % t-interval over all of them. With the verdict: the
+    setting needs paired demonstrations where that interval lies wholly below zero, else own is within noise."""
+    keys = ["expert_joints", "agent_joints", "seed"]
+    both = paired.merge(own, on=keys, suffixes=("_paired", "_own"))
+    diff = (both["ratio_zero_own"] - both["ratio_zero_paired"]).to_numpy()
+    mean, half = ci95(diff)
+    lines = [{"pair": f"{r['expert_joints']} → {r['agent_joints']}", "seed": str(r["seed"]),
+              "r_z paired": r["ratio_zero_paired"], "r_z own": r["ratio_zero_own"],
+              "difference": f"{r['ratio_zero_own'] - r['ratio_zero_paired']:.3f}",
+              "final distance paired": r["ta_final_distance_paired"], "final distance own": r["ta_final_distance_own"]}
+             for r in both.to_dict("records")]
+    lines.append({"pair": "all", "seed": f"{len(diff)} runs", "r_z paired": float(both["ratio_zero_paired"].mean()),
+                  "r_z own": float(both["ratio_zero_own"].mean()), "difference": _fmt(mean, half, 1, 3),
+                  "final distance paired": float(both["ta_final_distance_paired"].mean()),
+                  "final distance own": float(both["ta_final_distance_own"].mean())})
+    needs = math.isfinite(half) and mean + half < 0
+    return pd.DataFrame(lines), "needs paired demonstrations" if needs else "within noise of paired"
