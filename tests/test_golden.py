@@ -43,7 +43,7 @@ def grid_configs(budget: str) -> list[AILConfig]:
                + grids.attention_configs(budget, 5) + grids.table5_configs(budget, 5))
     configs += [grids.imitation_config(budget, STEPWISE, s, expert_joints=L, agent_joints=M, negatives="sa+ta",
                                        insert_value="on-manifold", action_prior=1.0, steps=3_000_000)
-                for L, M in grids.TABLE5_JOINTS for s in [*range(5), *range(15, 20)]]
+                for L, M in grids.TABLE4_JOINTS for s in [*range(5), *range(15, 20)]]
     return configs
 
 

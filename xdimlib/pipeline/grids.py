@@ -51,37 +51,29 @@ def attention_configs(budget: str, seeds: int, action_prior: float = 0.0) -> lis
 
 
 TABLE5_ROWS = (
-    ("gail+shaping+mmd", {}, True),
-    ("gail+common", {"negatives": "ta"}, True),
-    ("gail+common", {"negatives": "sa+ta"}, False),
-    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}, False),
-    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}, False),
-    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}, True),
-    ("gwil+raw", {}, True),
+    ("gail+shaping+mmd", {}),
+    ("gail+common", {"negatives": "ta"}),
+    ("gail+common", {"negatives": "sa+ta"}),
+    ("gail+shaping", {"negatives": "ta", "insert_value": "on-manifold"}),
+    ("gail+shaping+dann", {"negatives": "ta", "insert_value": "on-manifold"}),
+    ("gail+gate", {"negatives": "sa+ta", "insert_value": "on-manifold"}),
+    ("gwil+raw", {}),
 )
-"""Table V (beyond the paper), as (method, settings, on every pair): the paper's best method by its own Table I
-(GAIL+StateShaping+MMD, 89.1 %), with the action prior as every row, then TA as the discriminator's
-negatives, told the common dims (``common``) or not told the layout (on-manifold shaping, alone, with DANN
-between SA and TA, and with the learned gate, whose negatives ``sa+ta`` were chosen over ``ta`` on the
-selection targets of 3 → 2), and
-Gromov-Wasserstein imitation (GWIL), the prior art that needs neither. Every row runs on 3 → 2; the paper's
-best, the best told the common dims, the learned gate and GWIL on every Table IV pair too."""
+"""Table V (beyond the paper) on 3 → 2, as (method, settings): the paper's best method by its own Table I
+(GAIL+StateShaping+MMD, 89.1 %), then TA as the discriminator's negatives, told the common dims (``common``) or not
+told the layout (on-manifold shaping, alone, with DANN between SA and TA, and with the learned gate, whose negatives
+``sa+ta`` were chosen over ``ta`` on the selection targets of 3 → 2), and Gromov-Wasserstein imitation (GWIL), the
+prior art that needs neither. The other pairs are the confirmatory protocol's (``confirm_configs``)."""
 TABLE5_IMITATED = (("gail+shaping+mmd", "sa"), ("gail+common", "ta"), ("gail+gate", "sa+ta"))
 """The (method, negatives) of Table V whose 3 → 2 runs the table of what TA imitates reads: the paper's best, the best
 told the common dims, and the learned gate."""
-TABLE5_JOINTS = ((3, 2),) + tuple(p for p in TABLE4_JOINTS if p != (3, 2))
-def table5_rows_on(L: int, M: int) -> list[tuple[str, dict]]:
-    """Table V's rows on an L → M pair: (method, settings)."""
-    return [(m, f) for m, f, every_pair in TABLE5_ROWS if every_pair or (L, M) == (3, 2)]
 
 
-def table5_configs(budget: str, seeds: int, action_prior: float = 1.0,
-                   without_prior: tuple = ((3, 2),)) -> list[AILConfig]:
-    """Table V's rows on every pair with the action prior, and on ``without_prior`` pairs without it; the same
+def table5_configs(budget: str, seeds: int, action_prior: float = 1.0) -> list[AILConfig]:
+    """Table V's rows on 3 → 2 with the action prior ``action_prior`` (Table I's setting) and without it; the same
     hyperparameters (the defaults of every table) for every row."""
-    cells = [(L, M, action_prior) for L, M in TABLE5_JOINTS] + [(L, M, 0.0) for L, M in without_prior]
-    return [imitation_config(budget, m, s, expert_joints=L, agent_joints=M, action_prior=c, **fields)
-            for L, M, c in cells for m, fields in table5_rows_on(L, M) for s in range(seeds)]
+    return [imitation_config(budget, m, s, action_prior=c, **fields)
+            for c in dict.fromkeys((action_prior, 0.0)) for m, fields in TABLE5_ROWS for s in range(seeds)]
 
 
 # --- the confirmatory protocol (docs/protocol.md): frozen before its runs; a change here is a new protocol ---
@@ -95,8 +87,8 @@ CONFIRM_ROWS = (
 """The protocol's methods, as (method, settings): the candidate of the paper setting (the learned gate), the told
 reference (``common``, TA negatives), the candidate of the several-experts setting (the stepwise gate) and the
 prior-art reference (GWIL). Every other setting is every table's default."""
-CONFIRM_JOINTS = TABLE5_JOINTS
-"""3 → 2, then the four Table IV pairs."""
+CONFIRM_JOINTS = TABLE4_JOINTS
+"""3 → 2, then the four other Table IV pairs."""
 CONFIRM_SEEDS = tuple(range(100, 110))
 """Ten run seeds no run had used before the protocol (every earlier run used seeds 0–19)."""
 CONFIRM_EXPERT_SEED = 100

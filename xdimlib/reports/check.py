@@ -10,18 +10,12 @@ from ..pipeline import grids
 from .tables import read_table_csv
 
 
-def _table5_rows() -> int:
-    """The rows of Table V: 3 → 2 with and without the prior, the other pairs with it, three baselines per body."""
-    return (2 * len(grids.table5_rows_on(3, 2)) + sum(len(grids.table5_rows_on(L, M)) for L, M in grids.TABLE5_JOINTS[1:])
-            + 3 * len({m for _, m in grids.TABLE5_JOINTS}))
-
-
 EXPECTED_ROWS = {
     "table1": len(grids.TABLE1_METHODS) * 2 + 3,  # both action-prior settings + expert/random/zero
     "table2": len(grids.TABLE2_SLOTS) + 3,
     "table3": len(grids.TABLE3_VALUES) + 3,
     "table4": 2 * len(grids.TABLE4_JOINTS) + 3 * len({m for _, m in grids.TABLE4_JOINTS}),  # paper's method + best
-    "table5": _table5_rows(),
+    "table5": 2 * len(grids.TABLE5_ROWS) + 3,  # 3 → 2 with and without the action prior + baselines
 }
 IMITATED = {"table5_imitated": grids.TABLE5_IMITATED}
 """The tables of what TA imitates: their rows' (method, negatives)."""

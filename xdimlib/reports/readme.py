@@ -10,7 +10,7 @@ import pandas as pd
 
 from ..core.budgets import project_root
 from ..imitation.methods import method_setting
-from ..pipeline.grids import TABLE5_JOINTS
+from ..pipeline.grids import TABLE4_JOINTS
 from .tables import read_table_csv
 
 BEGIN, END = "<!-- results-table:begin -->", "<!-- results-table:end -->"
@@ -18,17 +18,19 @@ ROWS = (("gail+shaping+mmd", "sa", "the paper's best in its Table I: GAIL+StateS
         ("gwil+raw", "—", "prior art: GWIL (Fickinger et al.)"),
         ("gail+gate", "sa+ta", "beyond the paper: the learned gate, TA among the negatives"),
         ("gail+common", "ta", "beyond the paper: GAIL on the common dims, TA as the negatives"))
-"""The rows shown: (method, negatives, what it is), each with the action prior c = 1 on every pair; the registry
-gives each its setting (``method_setting``)."""
+"""The rows shown: (method, negatives, what it is), each with the action prior c = 1 on every pair the table holds;
+the registry gives each its setting (``method_setting``)."""
 
 
 def results_table(table5: pd.DataFrame) -> str:
     """Markdown: a row per method of ``ROWS``, a column per pair, each cell 'r_z ± 95 % interval (final distance)'."""
-    pairs = [f"{L} → {M}" for L, M in TABLE5_JOINTS]
+    held = set(zip(table5["expert_joints"], table5["agent_joints"]))
+    joints = [(L, M) for L, M in TABLE4_JOINTS if (L, M) in held]  # the pairs the table holds, in Table IV's order
+    pairs = [f"{L} → {M}" for L, M in joints]
     lines = ["| setting | method | " + " | ".join(pairs) + " |", "|---|---|" + "---|" * len(pairs)]
     for method, negatives, what in ROWS:
         cells = []
-        for L, M in TABLE5_JOINTS:
+        for L, M in joints:
             row = table5[(table5["method"] == method) & (table5["negatives"] == negatives)
                          & (table5["expert_joints"] == L) & (table5["agent_joints"] == M)
                          & (table5["action_prior"].astype(str) == "1.0")]
