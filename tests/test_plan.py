@@ -3,7 +3,7 @@
 import pytest
 
 from xdimlib.core.budgets import get_budget
-from xdimlib.imitation.ail import source_agent_share, trains_source_agent
+from xdimlib.imitation.ail import run_env_steps, source_agent_share, trains_source_agent
 from xdimlib.pipeline import grids
 from xdimlib.plan import EXPERT_JOINTS, pipeline_configs, plan
 
@@ -38,8 +38,13 @@ def test_the_protocol_is_its_own_pipeline_on_seeds_and_experts_no_table_uses():
     assert set(grids.control_paired("default")) <= set(confirm)
     tables = pipeline_configs("default")
     assert not {c.seed for c in tables} & {c.seed for c in confirm} and {c.expert_seed for c in tables} == {0}
+    paper = grids.paper_budget_configs("default")
+    assert sorted((c.method, c.steps, c.seed) for c in paper) == [
+        ("airl+shaping", 120_000_000, s) for s in range(3)] + [("gail+shaping+mmd", 70_000_000, s) for s in range(3)]
+    assert {(c.action_prior, c.negatives, c.expert_joints, c.agent_joints) for c in paper} == {(0.0, "sa", 3, 2)}
     p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0}, "confirm")
-    assert p.runs == 210 and p.env_steps == sum(round(c.steps * (1 + source_agent_share(c))) for c in confirm + control)
+    assert p.runs == 216 and p.env_steps == sum(run_env_steps(c) for c in confirm + control + paper)
+    assert set(grids.paper_budget_configs("quick")) <= set(pipeline_configs("quick"))  # its smoke test: Table I's runs
     smoke = grids.confirm_configs("quick")
     assert len(smoke) == 20 and {c.seed for c in smoke} == {100} and len(grids.control_configs("quick")) == 2
     with pytest.raises(ValueError, match="seeds must be from 1 to 10"):

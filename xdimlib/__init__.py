@@ -40,3 +40,12 @@ if "xdimlib/Reacher-v0" not in gym.registry:
         max_episode_steps=50,  # envs.EPISODE_STEPS, as gymnasium's Reacher-v5 (the batched env truncates itself)
         disable_env_checker=True,
     )
+
+if "xdimlib/Swimmer-v0" not in gym.registry:
+    gym.register(
+        id="xdimlib/Swimmer-v0",
+        entry_point="xdimlib.sim.swimmer:SwimmerEnv",
+        vector_entry_point="xdimlib.sim.swimmer:BatchedSwimmerEnv",
+        max_episode_steps=1000,  # swimmer.EPISODE_STEPS, as gymnasium's Swimmer-v5 (the batched env truncates itself)
+        disable_env_checker=True,
+    )

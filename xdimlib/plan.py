@@ -27,14 +27,14 @@ EXPERT_JOINTS = (2, 3, 4, 5, 6)
 
 
 PIPELINES = ("tables", "confirm")
-"""``tables``: notebooks 00–06 (``./run_all.sh --quick|--default|--paper``); ``confirm``: the confirmatory
-protocol's (``./run_all.sh --confirm``)."""
+"""``tables``: notebooks 00–06 (``./run_all.sh --quick|--default|--paper``); ``confirm``: notebooks/confirm, the
+confirmatory protocol and the paper's headline rows at its budget (``./run_all.sh --confirm``)."""
 
 
 def pipeline_configs(budget: str, pipeline: str = "tables") -> list[AILConfig]:
     """Every imitation run of the pipeline's notebooks at their default parameters, each once."""
     if pipeline == "confirm":
-        return grids.confirm_configs(budget) + grids.control_configs(budget)
+        return grids.confirm_configs(budget) + grids.control_configs(budget) + grids.paper_budget_configs(budget)
     seeds, beyond = seeds_for(budget, None), seeds_for(budget, None, beyond=True)
     configs = (grids.table1_configs(budget, seeds) + grids.table2_configs(budget, seeds)
                + grids.table3_configs(budget, seeds) + grids.table4_configs(budget, seeds)

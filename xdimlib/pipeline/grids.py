@@ -141,3 +141,18 @@ def control_configs(budget: str, seeds: int | None = None) -> list[AILConfig]:
 def control_paired(budget: str, seeds: int | None = None) -> list[AILConfig]:
     """The protocol runs the control compares with: ``control_configs`` with the other experts paired."""
     return [dataclasses.replace(c, other_demos="paired") for c in control_configs(budget, seeds)]
+
+
+PAPER_BUDGET_METHODS = ("airl+shaping", "gail+shaping+mmd")
+"""The paper's headline rows (its Table I: AIRL+StateShaping 82.8 %, GAIL+StateShaping+MMD 89.1 %), run at its
+budget in its setting (c = 0, SA negatives) on 3 → 2."""
+PAPER_BUDGET_SEEDS = 3
+
+
+def paper_budget_configs(budget: str, seeds: int | None = None) -> list[AILConfig]:
+    """The headline rows at the paper's budget (``BUDGETS['paper']``'s steps) with ``budget``'s experts: three seeds
+    at ``CONFIRM_BUDGET``; at another budget that budget's steps and one seed (a smoke test)."""
+    n = seeds if seeds is not None else (PAPER_BUDGET_SEEDS if budget == CONFIRM_BUDGET else 1)
+    steps = get_budget("paper") if budget == CONFIRM_BUDGET else get_budget(budget)
+    return [imitation_config(budget, m, s, steps=steps.airl_steps if m.startswith("airl") else steps.gail_steps)
+            for m in PAPER_BUDGET_METHODS for s in range(n)]
