@@ -17,14 +17,16 @@ def test_bench_envs_prints_the_ratios_of_the_rates_it_measured(capsys):
     rates = bench_envs(num_envs=4, num_joints=2, steps=50, repeats=1)
     assert set(rates) == {"raw mj_step (1 core)", "gymnasium Reacher-v5", "xdimlib Reacher-v0",
                           "gymnasium Reacher-v5 SyncVectorEnv(4)", "xdimlib BatchedReacherEnv(4)",
-                          "xdimlib BatchedReacherEnv(4, 2 threads)"}
+                          "xdimlib BatchedReacherEnv(4, 2 threads)", "gymnasium Swimmer-v5", "xdimlib Swimmer-v0",
+                          "gymnasium Swimmer-v5 SyncVectorEnv(4)", "xdimlib BatchedSwimmerEnv(4)"}
     print_envs(rates, 4)
     out, ours = capsys.readouterr().out, rates["xdimlib BatchedReacherEnv(4)"]
-    assert printed(out, "ratio batched / raw mj_step") == round(ours / rates["raw mj_step (1 core)"], 2)
-    assert printed(out, "ratio batched / gymnasium SyncVectorEnv") == round(
-        ours / rates["gymnasium Reacher-v5 SyncVectorEnv(4)"], 2)
-    assert printed(out, "ratio single / gymnasium Reacher-v5") == round(
-        rates["xdimlib Reacher-v0"] / rates["gymnasium Reacher-v5"], 2)
+    assert printed(out, "ratio batched / raw mj_step (reacher)") == round(ours / rates["raw mj_step (1 core)"], 2)
+    for family, batched in (("Reacher", "BatchedReacherEnv"), ("Swimmer", "BatchedSwimmerEnv")):
+        assert printed(out, f"ratio batched / gymnasium {family}-v5 SyncVectorEnv") == round(
+            rates[f"xdimlib {batched}(4)"] / rates[f"gymnasium {family}-v5 SyncVectorEnv(4)"], 2)
+        assert printed(out, f"ratio single / gymnasium {family}-v5") == round(
+            rates[f"xdimlib {family}-v0"] / rates[f"gymnasium {family}-v5"], 2)
 
 
 @pytest.mark.slow

@@ -1,7 +1,8 @@
 """xdimlib: adversarial imitation between agents with different numbers of state dimensions.
 
 Importing the package chooses the numerical code paths (``core.numerics``: the same bits on any x86-64 CPU with
-AVX2) and registers the N-joint reacher with gymnasium as ``xdimlib/Reacher-v0``.
+AVX2) and registers the task families with gymnasium: the N-joint reacher as ``xdimlib/Reacher-v0``, the N-link
+swimmer as ``xdimlib/Swimmer-v0``.
 """
 
 import os
@@ -32,20 +33,19 @@ from .core.provenance import __version__  # noqa: F401  (xdimlib.__version__)
 
 numerics.verify()
 
-if "xdimlib/Reacher-v0" not in gym.registry:
-    gym.register(
-        id="xdimlib/Reacher-v0",
-        entry_point="xdimlib.sim.envs:ReacherEnv",
-        vector_entry_point="xdimlib.sim.envs:BatchedReacherEnv",
-        max_episode_steps=50,  # envs.EPISODE_STEPS, as gymnasium's Reacher-v5 (the batched env truncates itself)
-        disable_env_checker=True,
-    )
+ENVS = (("xdimlib/Reacher-v0", "envs", "ReacherEnv", "BatchedReacherEnv", 50),
+        ("xdimlib/Swimmer-v0", "swimmer", "SwimmerEnv", "BatchedSwimmerEnv", 1000))
+"""The task families registered with gymnasium: (id, module of xdimlib.sim, single env, batched env, episode steps
+as gymnasium's Reacher-v5 and Swimmer-v5; the batched envs truncate themselves)."""
 
-if "xdimlib/Swimmer-v0" not in gym.registry:
-    gym.register(
-        id="xdimlib/Swimmer-v0",
-        entry_point="xdimlib.sim.swimmer:SwimmerEnv",
-        vector_entry_point="xdimlib.sim.swimmer:BatchedSwimmerEnv",
-        max_episode_steps=1000,  # swimmer.EPISODE_STEPS, as gymnasium's Swimmer-v5 (the batched env truncates itself)
-        disable_env_checker=True,
-    )
+
+
+def _register() -> None:
+    for env_id, module, single, batched, steps in ENVS:
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=f"xdimlib.sim.{module}:{single}",
+                         vector_entry_point=f"xdimlib.sim.{module}:{batched}", max_episode_steps=steps,
+                         disable_env_checker=True)
+
+
+_register()

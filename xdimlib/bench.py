@@ -5,6 +5,7 @@ Timings are medians of several repeats; the machine is shared and noisy, so read
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -15,6 +16,7 @@ import mujoco
 import numpy as np
 
 from .sim.envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv, StateLayout
+from .sim.swimmer import BatchedSwimmerEnv
 
 
 def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
@@ -66,33 +68,69 @@ def vector_env_rate(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> Ca
     return run
 
 
+@dataclasses.dataclass(frozen=True)
+class EnvFamily:
+    """A task family as ``bench envs`` times it: gymnasium's env beside ours, which generalises its body."""
+
+    reference: str
+    """gymnasium's id (its one body, single and in a SyncVectorEnv)."""
+    ours: str
+    """Our registered id (single)."""
+    batched: type[gym.vector.VectorEnv]
+    """Our batched env."""
+    size: str
+    """The keyword of our body's size ('num_joints', 'num_links')."""
+    targets: tuple[str, str] | None = None
+    """The targets of its ratios batched / SyncVectorEnv and single / gymnasium, where the project set them."""
+
+    def labels(self, num_envs: int) -> tuple[str, str, str, str]:
+        """Its rows: gymnasium's single and SyncVectorEnv, ours single and batched."""
+        return (f"gymnasium {self.reference}", f"gymnasium {self.reference} SyncVectorEnv({num_envs})",
+                f"xdimlib {self.ours.removeprefix('xdimlib/')}", f"xdimlib {self.batched.__name__}({num_envs})")
+
+
+ENV_FAMILIES = (EnvFamily("Reacher-v5", "xdimlib/Reacher-v0", BatchedReacherEnv, "num_joints", ("≥ 2x", "≥ 1x")),
+                EnvFamily("Swimmer-v5", "xdimlib/Swimmer-v0", BatchedSwimmerEnv, "num_links"))
+"""The task families ``bench envs`` times, in the order it prints them."""
+
+
 def bench_envs(num_envs: int = 64, num_joints: int = 2, steps: int = 20 * EPISODE_STEPS,
-               repeats: int = 5) -> dict[str, float]:
-    """env-steps/s of raw MuJoCo, gymnasium Reacher-v5 (single and SyncVectorEnv), ours (single, batched)."""
-    return median_rates({
-        "raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps * 10),
-        "gymnasium Reacher-v5": single_env_rate(gym.make("Reacher-v5"), steps * 10),
-        f"gymnasium Reacher-v5 SyncVectorEnv({num_envs})": vector_env_rate(
-            gym.make_vec("Reacher-v5", num_envs=num_envs, vectorization_mode="sync"), steps),
-        "xdimlib Reacher-v0": single_env_rate(gym.make("xdimlib/Reacher-v0", num_joints=num_joints), steps * 10),
-        f"xdimlib BatchedReacherEnv({num_envs})": vector_env_rate(BatchedReacherEnv(num_envs, num_joints), steps),
-        f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)": vector_env_rate(
-            BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps),
-    }, repeats)
+               repeats: int = 5, num_links: int = 3) -> dict[str, float]:
+    """env-steps/s of raw MuJoCo (the reacher), then for each task family (``ENV_FAMILIES``) gymnasium's env
+    (single and SyncVectorEnv) and ours (single, batched), then our batched reacher on 2 physics threads."""
+    sizes = {"num_joints": num_joints, "num_links": num_links}
+    fns = {"raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps * 10)}
+    for family in ENV_FAMILIES:
+        body = {family.size: sizes[family.size]}
+        reference, reference_vec, single, batched = family.labels(num_envs)
+        fns[reference] = single_env_rate(gym.make(family.reference), steps * 10)
+        fns[reference_vec] = vector_env_rate(
+            gym.make_vec(family.reference, num_envs=num_envs, vectorization_mode="sync"), steps)
+        fns[single] = single_env_rate(gym.make(family.ours, **body), steps * 10)
+        fns[batched] = vector_env_rate(family.batched(num_envs, **body), steps)
+    fns[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"] = vector_env_rate(
+        BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps)
+    return median_rates(fns, repeats)
 
 
 def print_envs(rates: dict[str, float], num_envs: int) -> None:
     width = max(map(len, rates))
     for name, rate in rates.items():
         print(f"{name:<{width}}  {rate:>10,.0f} env-steps/s")
+    ratios = []
+    for family in ENV_FAMILIES:
+        reference, reference_vec, single, batched = family.labels(num_envs)
+        batched_target, single_target = family.targets or (None, None)
+        ratios += [(f"ratio batched / gymnasium {family.reference} SyncVectorEnv",
+                    rates[batched] / rates[reference_vec], batched_target),
+                   (f"ratio single / gymnasium {family.reference}", rates[single] / rates[reference], single_target)]
     ours = rates[f"xdimlib BatchedReacherEnv({num_envs})"]
-    print(f"ratio batched / gymnasium SyncVectorEnv: {ours / rates[f'gymnasium Reacher-v5 SyncVectorEnv({num_envs})']:.2f}x"
-          "  (target ≥ 2x)")
-    print(f"ratio batched / raw mj_step:             {ours / rates['raw mj_step (1 core)']:.2f}  (target ≥ 0.60)")
-    single = rates["xdimlib Reacher-v0"] / rates["gymnasium Reacher-v5"]
-    print(f"ratio single / gymnasium Reacher-v5:     {single:.2f}x  (target ≥ 1x)")
-    two = rates[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"]
-    print(f"ratio batched 2 threads / 1 thread:      {two / ours:.2f}x")
+    ratios += [("ratio batched / raw mj_step (reacher)", ours / rates["raw mj_step (1 core)"], "≥ 0.60x"),
+               ("ratio batched 2 threads / 1 thread (reacher)",
+                rates[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"] / ours, None)]
+    width = max(len(name) for name, _, _ in ratios) + 1
+    for name, ratio, target in ratios:
+        print(f"{name + ':':<{width}} {ratio:.2f}x" + (f"  (target {target})" if target else ""))
 
 
 def sb3_rate(num_joints: int, steps: int) -> Callable[[], int]:

@@ -17,16 +17,15 @@ the step (gymnasium reads MuJoCo's body positions, which lag one physics substep
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from typing import Any
 
-import gymnasium as gym
 import mujoco
-import mujoco.rollout
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
+
+from .base import BatchedMujocoEnv, MujocoEnv, nonfinite_action_error
 
 MIN_JOINTS, MAX_JOINTS = 2, 6
 ARM_LENGTH = 0.2
@@ -231,22 +230,6 @@ def reward_terms(distance: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, 
     return -distance, -np.square(action).sum(-1)
 
 
-def nonfinite_action_error(actions: np.ndarray, batched: bool) -> ValueError:
-    """The error for an action holding NaN or ±inf: which of them, the first such entry and how many more.
-
-    Called only once the cheap ``np.isfinite(actions).all()`` has failed. ``actions`` is (K, N) when
-    ``batched``, else (N,). Envs are numbered from 0 (as the info arrays are), joints from 1 (as in
-    StateLayout).
-    """
-    kinds = [name for name, test in (("nan", np.isnan), ("inf", np.isposinf), ("-inf", np.isneginf))
-             if test(actions).any()]
-    where = np.argwhere(~np.isfinite(actions if batched else actions.reshape(1, -1)))
-    env, joint = where[0]
-    at = f"env {env}, joint {joint + 1}" if batched else f"joint {joint + 1}"
-    more = f" and {len(where) - 1} more entries" if len(where) > 1 else ""
-    return ValueError(f"action contains non-finite values ({', '.join(kinds)}) at {at}{more}")
-
-
 def clip_actions(actions: np.ndarray) -> np.ndarray:
     """A policy's batched actions (K, N) clipped to the action box [-1, 1]; NaN and ±inf are refused first.
 
@@ -265,7 +248,7 @@ def _spaces(num_joints: int) -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
-class ReacherEnv(gym.Env):
+class ReacherEnv(MujocoEnv):
     """One N-joint reacher; registered as ``xdimlib/Reacher-v0``. As gymnasium's Reacher-v5, it never
     terminates and ends its episodes through gymnasium's TimeLimit: ``gym.make`` truncates at 50 steps
     (``EPISODE_STEPS``; ``max_episode_steps=N`` sets another limit), a bare ``ReacherEnv`` never.
@@ -274,22 +257,16 @@ class ReacherEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    env_id, keywords, camera = "xdimlib/Reacher-v0", f"num_joints (2..{MAX_JOINTS})", "top"
 
     def __init__(self, num_joints: int = 2, render_mode: str | None = None, width: int = 480, height: int = 480,
                  **unknown: object):
-        if unknown:  # gym.make passes its keywords through: name the ones this env takes
-            raise TypeError(f"xdimlib/Reacher-v0 takes no keyword {', '.join(map(repr, unknown))}; its keywords are "
-                            f"num_joints (2..{MAX_JOINTS}), render_mode (None or 'rgb_array'), width, height")
+        super().__init__(render_mode, width, height, unknown)
         self.num_joints = check_num_joints(num_joints)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self.layout = StateLayout(self.num_joints)
         self.model = build_spec(self.num_joints).compile()
         self.data = mujoco.MjData(self.model)
+        self.layout = StateLayout(self.num_joints)
         self.observation_space, self.action_space = _spaces(self.num_joints)
-        self._size = (width, height)
-        self._renderer: mujoco.Renderer | None = None
         self._targets: np.random.Generator | None = None
         self._lengths = link_lengths(self.num_joints)
         self._out = np.zeros(self.layout.dim, np.float32)
@@ -328,146 +305,50 @@ class ReacherEnv(gym.Env):
         info = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
         return obs, r_dist + r_ctrl, False, False, info
 
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self._size[1], width=self._size[0])
-        mujoco.mj_forward(self.model, self.data)
-        self._renderer.update_scene(self.data, camera="top")
-        return self._renderer.render()
+class BatchedReacherEnv(BatchedMujocoEnv):
+    """K reachers stepped together in one process (:class:`~xdimlib.sim.batched.BatchedMujocoEnv`).
 
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
-class BatchedReacherEnv(VectorEnv):
-    """K reachers stepped together in one process (``vectorization_mode="vector_entry_point"``).
-
-    The state of all K arms lives in one (K, nstate) array and is advanced by one
-    ``mujoco.rollout`` call per step (``num_threads`` physics threads; 1 by default so that
-    parallel runs of a sweep do not compete); observations and rewards are computed in numpy. Env i is
-    seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s.
-    Episodes are truncated after ``max_episode_steps`` (50, as ``gym.make_vec`` passes the registered
-    limit). Autoreset is same-step by default (what PPO here uses: a truncated env's last observation is
-    in ``info["final_obs"]``, the returned one starts the next episode); ``autoreset_mode="NextStep"``
-    gives gymnasium's next-step mode, which its vector wrappers need (the step after a truncation
-    resets that env, ignores its action and returns reward 0). Env
-    seed s yields the same targets for every number of joints (``TARGET_STREAM``). ``step`` refuses
-    actions holding NaN or ±inf (ValueError naming the env and joint) before any state changes.
+    Env i is seeded with ``seed + i``, so its transitions equal ``ReacherEnv().reset(seed=seed + i)``'s. Episodes
+    are truncated after ``max_episode_steps`` (50, as ``gym.make_vec`` passes the registered limit). Same-step
+    autoreset is what PPO here uses; next-step autoreset returns reward 0 on the step that resets. Env seed s yields
+    the same targets for every number of joints (``TARGET_STREAM``).
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
+    single_env = "ReacherEnv"
 
     def __init__(self, num_envs: int = 64, num_joints: int = 2, num_threads: int = 1,
                  render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
-        self.max_episode_steps = int(max_episode_steps)
-        modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
-        if AutoresetMode(autoreset_mode) not in modes:
-            raise ValueError(f"autoreset_mode must be one of {', '.join(m.value for m in modes)}, got {autoreset_mode!r}")
-        self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
-        self._next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-        if render_mode is not None:
-            raise ValueError("BatchedReacherEnv does not render; use ReacherEnv(render_mode='rgb_array')")
-        self.num_envs = int(num_envs)
         self.num_joints = check_num_joints(num_joints)
         self.layout = StateLayout(self.num_joints)
-        self.model = build_spec(self.num_joints).compile()
-        self._data = mujoco.MjData(self.model)
-        if not isinstance(num_threads, (int, np.integer)) or num_threads < 1:
-            raise ValueError(f"num_threads must be a positive integer, got {num_threads!r}")
-        self.num_threads = int(num_threads)
-        self._models = [self.model] * self.num_envs
-        self._datas = [self._data] + [mujoco.MjData(self.model) for _ in range(self.num_threads - 1)]
-        # nthread=0: the calling thread steps all K arms; more threads split them in chunks.
-        self._rollout = mujoco.rollout.Rollout(nthread=0 if self.num_threads == 1 else self.num_threads)
-        self.single_observation_space, self.single_action_space = _spaces(self.num_joints)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.num_envs, self.layout.dim), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.num_joints), np.float32)
-        self._spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self._nstate = mujoco.mj_stateSize(self.model, self._spec)
-        nq = self.model.nq
-        self._qpos = slice(1, 1 + nq)  # FULLPHYSICS state: [time, qpos, qvel, act, ...]
-        self._qvel = slice(1 + nq, 1 + nq + self.model.nv)
-        self._state = np.zeros((self.num_envs, self._nstate))
-        self._out = np.zeros((self.num_envs, FRAME_SKIP, self._nstate))
-        self._sensor = np.zeros((self.num_envs, FRAME_SKIP, 0))
-        self._ctrl = np.zeros((self.num_envs, FRAME_SKIP, self.model.nu))
-        self._t = np.zeros(self.num_envs, dtype=np.int64)
-        self._pending = np.zeros(self.num_envs, dtype=bool)
-        """Next-step autoreset: the envs whose episode ended on the last step (reset by the next one)."""
-        self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
-        self._targets: list[np.random.Generator] = [target_rng(int(r.integers(2**63))) for r in self._rngs]
-        mujoco.mj_resetData(self.model, self._data)
-        mujoco.mj_getState(self.model, self._data, self._state[0], self._spec)
-        self._state[:] = self._state[0]
+        super().__init__(build_spec(self.num_joints).compile(), _spaces(self.num_joints), FRAME_SKIP, num_envs,
+                         num_threads, render_mode, max_episode_steps, autoreset_mode)
 
-    def _reset_env(self, i: int) -> None:
-        qpos, qvel = sample_initial_state(self._rngs[i], self._targets[i], self.num_joints)
-        self._state[i, 0] = 0.0
-        self._state[i, self._qpos] = qpos
-        self._state[i, self._qvel] = qvel
-        self._t[i] = 0
-
-    def get_state(self) -> dict[str, Any]:
-        """The arms' physics state, step counters and RNG states (for checkpoints)."""
-        return {"state": self._state.copy(), "t": self._t.copy(), "pending": self._pending.copy(),
-                "rngs": json.dumps([r.bit_generator.state for r in self._rngs + self._targets])}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        if state["state"].shape != self._state.shape:
-            raise ValueError(f"env state has shape {state['state'].shape}, expected {self._state.shape}")
-        self._state[:], self._t[:] = state["state"], state["t"]
-        self._pending[:] = state.get("pending", False)  # same-step checkpoints written before it existed lack it
-        for rng, s in zip(self._rngs + self._targets, json.loads(state["rngs"]), strict=True):
-            rng.bit_generator.state = s
-
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed list has {len(seeds)} entries, expected num_envs={self.num_envs}")
+    def _seed(self, seeds: list[int] | None) -> None:
+        if seeds is None:
+            self._rngs = [np.random.default_rng() for _ in range(self.num_envs)]
+            self._targets = [target_rng(int(r.integers(2**63))) for r in self._rngs]
+        else:
             self._rngs = [np.random.default_rng(s) for s in seeds]
             self._targets = [target_rng(s) for s in seeds]
-        for i in range(self.num_envs):
-            self._reset_env(i)
-        self._pending[:] = False
-        obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
-        return obs, {"distance": dist}
 
-    def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, self.num_joints)
-        if not np.isfinite(actions).all():  # one check of the whole batch; the details only on failure
-            raise nonfinite_action_error(actions, batched=True)
-        self._ctrl[:] = actions[:, None, :]
-        self._rollout.rollout(self._models, self._datas, self._state, self._ctrl, nstep=FRAME_SKIP,
-                              control_spec=mujoco.mjtState.mjSTATE_CTRL.value, skip_checks=True,
-                              state=self._out, sensordata=self._sensor)
-        self._state[:] = self._out[:, -1]
-        self._t += 1
-        # next-step autoreset only: the envs whose episode ended last step start their next one instead
-        pending = np.flatnonzero(self._pending) if self._next_step else ()
-        for i in pending:
-            self._reset_env(i)
+    def _generators(self) -> list[np.random.Generator]:
+        return self._rngs + self._targets
+
+    def _initial_state(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        return sample_initial_state(self._rngs[i], self._targets[i], self.num_joints)
+
+    def _observe(self, envs: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return observe(self._state[envs, self._qpos], self._state[envs, self._qvel], self.num_joints)[0]
+
+    def _reset_info(self) -> dict[str, np.ndarray]:
+        return {"distance": observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)[1]}
+
+    def _transition(self, qpos_before: np.ndarray, actions: np.ndarray,
+                    pending: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         r_dist, r_ctrl = reward_terms(dist, actions)
         if len(pending):
             r_dist[pending], r_ctrl[pending] = 0.0, 0.0
-        truncated = self._t >= self.max_episode_steps
         info: dict[str, Any] = {"reward_dist": r_dist, "reward_ctrl": r_ctrl, "distance": dist}
-        if self._next_step:
-            self._pending[:] = truncated
-        elif truncated.any():
-            info["final_obs"], info["_final_obs"] = obs.copy(), truncated.copy()
-            for i in np.flatnonzero(truncated):
-                self._reset_env(i)
-            obs[truncated] = observe(self._state[truncated][:, self._qpos], self._state[truncated][:, self._qvel],
-                                     self.num_joints)[0]
-        return obs, (r_dist + r_ctrl).astype(np.float64), np.zeros(self.num_envs, bool), truncated, info
+        return obs, (r_dist + r_ctrl).astype(np.float64), info

@@ -15,35 +15,44 @@ origin (where its slide joints act: 0.5 behind its rear end, at the middle of li
 Reward (Swimmer-v5's): ``FORWARD_REWARD_WEIGHT · ẋ0 − CTRL_COST_WEIGHT · Σ a²`` per step, ẋ0 the front's x
 displacement over the step divided by its duration ``DT``. Swimmer-v5 never terminates; episodes are truncated
 after ``EPISODE_STEPS``.
+
+Both envs start MuJoCo's constraint solver cold every step (a zero ``qacc_warmstart``): ``mujoco.rollout`` does so
+at each call, and the single env does the same, so single and batched trajectories are the same bit for bit.
+Gymnasium carries the warm start over from step to step; once a hinge has touched its ±100° limit, our states and
+Swimmer-v5's differ by rounding, which the swimmer's dynamics amplify slowly (about 1e-14 after 300 steps of
+random actions, 1e-10 after 1000).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 from typing import Any
 
-import gymnasium as gym
 import mujoco
-import mujoco.rollout
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 
-from .envs import nonfinite_action_error
+from .base import BatchedMujocoEnv, MujocoEnv, nonfinite_action_error
 
 MIN_LINKS, MAX_LINKS = 3, 6
+"""The bodies: 3 links (Swimmer-v5's) to 6."""
 LINK_LENGTH = 1.0
 """Every link's length (gymnasium's capsules, each 1 long)."""
 LINK_RADIUS = 0.1
+"""Every capsule's radius."""
 LINK_DENSITY = 1000.0
 """kg/m³ of the links: each capsule weighs 35.6 kg, so the centre of mass is the mean of the link centres."""
 FRONT_OFFSET = 0.5
-"""The front link spans FRONT_OFFSET..FRONT_OFFSET + LINK_LENGTH ahead of its origin, where hinge 1 also sits."""
+"""The front link spans FRONT_OFFSET to FRONT_OFFSET + LINK_LENGTH ahead of its origin; hinge 1 sits at its rear end."""
 FLUID_DENSITY = 4000.0
+"""kg/m³ of the fluid (MuJoCo's ``option.density``; its drag acts on each body's equivalent inertia box)."""
 FLUID_VISCOSITY = 0.1
+"""The fluid's viscosity (``option.viscosity``)."""
 TIMESTEP = 0.01
+"""Seconds per physics step (RK4)."""
 FRAME_SKIP = 4
+"""Physics steps per env step."""
 DT = TIMESTEP * FRAME_SKIP
 """Seconds per env step (Swimmer-v5's ``dt``)."""
 ARMATURE = 0.1
@@ -51,9 +60,13 @@ ARMATURE = 0.1
 HINGE_RANGE = 100.0
 """Each actuated hinge is limited to ±HINGE_RANGE degrees."""
 GEAR = 150.0
+"""Torque of each hinge's motor at action 1 (actions are clamped to [-1, 1])."""
 EPISODE_STEPS = 1000
+"""Env steps an episode lasts (then truncated), as Swimmer-v5's."""
 FORWARD_REWARD_WEIGHT = 1.0
+"""Reward per unit of the front's x velocity."""
 CTRL_COST_WEIGHT = 1e-4
+"""Cost per unit of Σ a²."""
 RESET_NOISE_SCALE = 0.1
 """Every qpos and qvel entry starts uniform in ±RESET_NOISE_SCALE (qpos, then qvel, from the env's RNG)."""
 
@@ -134,8 +147,9 @@ class SwimmerLayout:
 def build_swimmer_spec(num_links: int) -> mujoco.MjSpec:
     """The swimmer as an ``MjSpec``: a loop over links, gymnasium Swimmer-v5's parameters.
 
-    Only the looks differ from gymnasium's ``swimmer.xml``: plain colours and a checker floor instead of its
-    textured materials and skybox.
+    Only names and looks differ from gymnasium's ``swimmer.xml``: the links after the front are ``link1``.. (its
+    ``mid``, ``back``), the motors are named, and plain colours and a checker floor stand for its textured
+    materials and skybox.
     """
     n = check_num_links(num_links)
     spec = mujoco.MjSpec()
@@ -218,8 +232,9 @@ def com_weights(num_links: int) -> np.ndarray:
 def com_velocity(obs: np.ndarray, num_links: int) -> np.ndarray:
     """z_task of locomotion: the centre of mass's (ẋ, ẏ), batched: (..., 2N + 2) observations → (..., 2).
 
-    Not an observation dim, but a function of the observation (the heading and velocity terms of
-    :func:`com_weights`' position, differentiated), so it can be computed from stored demonstrations.
+    The time derivative of :func:`com_weights`' centre: (ẋ0, ẏ0) + Σ_i w_i φ̇_i (−sin φ_i, cos φ_i). Not an
+    observation dim, but a function of the observation (angles and velocities, not x0, y0), so stored
+    demonstrations give it too; from float32 observations it is good to about 1e-6.
     """
     layout = SwimmerLayout(num_links)
     phi = np.cumsum(obs[..., layout.angles], axis=-1)
@@ -236,7 +251,8 @@ def position_info(xy: np.ndarray) -> dict[str, np.ndarray]:
 
 def step_terms(xy_before: np.ndarray, xy_after: np.ndarray,
                action: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Swimmer-v5's reward and step ``info``, batched: the front's origin (..., 2) before and after, actions (..., N − 1).
+    """Swimmer-v5's reward and step ``info``, batched: the front's origin (..., 2) before and after the step, the
+    actions (..., N − 1).
 
     reward = reward_forward + reward_ctrl, reward_forward = FORWARD_REWARD_WEIGHT · x_velocity and
     reward_ctrl = −CTRL_COST_WEIGHT · Σ a² (the action as given: MuJoCo clamps it to [-1, 1], the cost does not).
@@ -249,6 +265,11 @@ def step_terms(xy_before: np.ndarray, xy_after: np.ndarray,
     return forward + ctrl, info
 
 
+def _floats(info: dict[str, np.ndarray]) -> dict[str, float]:
+    """One env's ``info`` (0-d arrays) as Python floats."""
+    return {key: float(value) for key, value in info.items()}
+
+
 def _spaces(num_links: int) -> tuple[spaces.Box, spaces.Box]:
     layout = SwimmerLayout(num_links)
     obs = spaces.Box(-np.inf, np.inf, shape=(layout.dim,), dtype=np.float32)
@@ -256,7 +277,7 @@ def _spaces(num_links: int) -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
-class SwimmerEnv(gym.Env):
+class SwimmerEnv(MujocoEnv):
     """One N-link swimmer; registered as ``xdimlib/Swimmer-v0``. As gymnasium's Swimmer-v5, it never terminates
     and ends its episodes through gymnasium's TimeLimit: ``gym.make`` truncates at 1000 steps (``EPISODE_STEPS``;
     ``max_episode_steps=N`` sets another limit), a bare ``SwimmerEnv`` never.
@@ -266,29 +287,23 @@ class SwimmerEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": round(1 / DT)}
+    env_id, keywords, camera = "xdimlib/Swimmer-v0", f"num_links ({MIN_LINKS}..{MAX_LINKS})", "track"
 
     def __init__(self, num_links: int = 3, render_mode: str | None = None, width: int = 480, height: int = 480,
                  **unknown: object):
-        if unknown:  # gym.make passes its keywords through: name the ones this env takes
-            raise TypeError(f"xdimlib/Swimmer-v0 takes no keyword {', '.join(map(repr, unknown))}; its keywords are "
-                            f"num_links ({MIN_LINKS}..{MAX_LINKS}), render_mode (None or 'rgb_array'), width, height")
+        super().__init__(render_mode, width, height, unknown)
         self.num_links = check_num_links(num_links)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self.layout = SwimmerLayout(self.num_links)
         self.model = build_swimmer_spec(self.num_links).compile()
         self.data = mujoco.MjData(self.model)
+        self.layout = SwimmerLayout(self.num_links)
         self.observation_space, self.action_space = _spaces(self.num_links)
-        self._size = (width, height)
-        self._renderer: mujoco.Renderer | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:], self.data.qvel[:] = sample_initial_state(self.np_random, self.num_links)
         mujoco.mj_forward(self.model, self.data)
-        return observe(self.data.qpos, self.data.qvel), position_info(self.data.qpos[:2].copy())
+        return observe(self.data.qpos, self.data.qvel), _floats(position_info(self.data.qpos[:2]))
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float64)
@@ -296,149 +311,54 @@ class SwimmerEnv(gym.Env):
             raise nonfinite_action_error(action, batched=False)
         xy_before = self.data.qpos[:2].copy()
         self.data.ctrl[:] = action
+        self.data.qacc_warmstart[:] = 0.0  # a cold constraint solver, as mujoco.rollout's (see the module docstring)
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
         reward, info = step_terms(xy_before, self.data.qpos[:2].copy(), action)
-        return observe(self.data.qpos, self.data.qvel), float(reward), False, False, info
+        return observe(self.data.qpos, self.data.qvel), float(reward), False, False, _floats(info)
 
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self._size[1], width=self._size[0])
-        mujoco.mj_forward(self.model, self.data)
-        self._renderer.update_scene(self.data, camera="track")
-        return self._renderer.render()
+class BatchedSwimmerEnv(BatchedMujocoEnv):
+    """K swimmers stepped together in one process (:class:`~xdimlib.sim.batched.BatchedMujocoEnv`), as
+    :class:`~xdimlib.sim.envs.BatchedReacherEnv` steps reachers; ``info`` holds Swimmer-v5's keys, one array each.
 
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
-class BatchedSwimmerEnv(VectorEnv):
-    """K swimmers stepped together in one process (``vectorization_mode="vector_entry_point"``), as
-    :class:`~xdimlib.sim.envs.BatchedReacherEnv` steps reachers.
-
-    The state of all K swimmers lives in one (K, nstate) array and is advanced by one ``mujoco.rollout`` call per
-    step (``num_threads`` physics threads, 1 by default); observations, rewards and ``info`` (Swimmer-v5's keys, one
-    array each) are computed in numpy. Env i is seeded with ``seed + i``, so its transitions equal
-    ``SwimmerEnv().reset(seed=seed + i)``'s. Episodes are truncated after ``max_episode_steps`` (1000, as
-    ``gym.make_vec`` passes the registered limit). Autoreset is same-step by default (a truncated env's last
-    observation is in ``info["final_obs"]``, the returned one starts the next episode); ``autoreset_mode="NextStep"``
-    gives gymnasium's next-step mode (the step after a truncation resets that env, ignores its action and returns
-    reward 0 and zero velocities). ``step`` refuses actions holding NaN or ±inf (ValueError naming the env and joint)
-    before any state changes.
+    Env i is seeded with ``seed + i``, so its transitions equal ``SwimmerEnv().reset(seed=seed + i)``'s. Episodes are
+    truncated after ``max_episode_steps`` (1000, as ``gym.make_vec`` passes the registered limit). The step that
+    resets an env in next-step autoreset mode earns reward 0 and zero velocities.
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
+    single_env = "SwimmerEnv"
 
     def __init__(self, num_envs: int = 64, num_links: int = 3, num_threads: int = 1,
                  render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
-        if not isinstance(num_threads, (int, np.integer)) or num_threads < 1:
-            raise ValueError(f"num_threads must be a positive integer, got {num_threads!r}")
-        modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
-        if AutoresetMode(autoreset_mode) not in modes:
-            raise ValueError(f"autoreset_mode must be one of {', '.join(m.value for m in modes)}, got {autoreset_mode!r}")
-        if render_mode is not None:
-            raise ValueError("BatchedSwimmerEnv does not render; use SwimmerEnv(render_mode='rgb_array')")
-        self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
-        self._next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-        self.max_episode_steps = int(max_episode_steps)
-        self.num_envs = int(num_envs)
         self.num_links = check_num_links(num_links)
-        self.num_threads = int(num_threads)
         self.layout = SwimmerLayout(self.num_links)
-        self.model = build_swimmer_spec(self.num_links).compile()
-        self._data = mujoco.MjData(self.model)
-        self._models = [self.model] * self.num_envs
-        self._datas = [self._data] + [mujoco.MjData(self.model) for _ in range(self.num_threads - 1)]
-        # nthread=0: the calling thread steps all K swimmers; more threads split them in chunks.
-        self._rollout = mujoco.rollout.Rollout(nthread=0 if self.num_threads == 1 else self.num_threads)
-        self.single_observation_space, self.single_action_space = _spaces(self.num_links)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.num_envs, self.layout.dim), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.layout.num_joints), np.float32)
-        self._spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        nq, nstate = self.model.nq, mujoco.mj_stateSize(self.model, self._spec)
-        self._qpos = slice(1, 1 + nq)  # FULLPHYSICS state: [time, qpos, qvel, act, ...]
-        self._qvel = slice(1 + nq, 1 + nq + self.model.nv)
-        self._xy = slice(1, 3)  # the front's origin: the slides, qpos[0:2]
-        self._state = np.zeros((self.num_envs, nstate))
-        self._out = np.zeros((self.num_envs, FRAME_SKIP, nstate))
-        self._sensor = np.zeros((self.num_envs, FRAME_SKIP, 0))
-        self._ctrl = np.zeros((self.num_envs, FRAME_SKIP, self.model.nu))
-        self._t = np.zeros(self.num_envs, dtype=np.int64)
-        self._pending = np.zeros(self.num_envs, dtype=bool)
-        """Next-step autoreset: the envs whose episode ended on the last step (reset by the next one)."""
-        self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
-        mujoco.mj_resetData(self.model, self._data)
-        mujoco.mj_getState(self.model, self._data, self._state[0], self._spec)
-        self._state[:] = self._state[0]
+        super().__init__(build_swimmer_spec(self.num_links).compile(), _spaces(self.num_links), FRAME_SKIP, num_envs,
+                         num_threads, render_mode, max_episode_steps, autoreset_mode)
 
-    def _reset_env(self, i: int) -> None:
-        qpos, qvel = sample_initial_state(self._rngs[i], self.num_links)
-        self._state[i, 0] = 0.0
-        self._state[i, self._qpos] = qpos
-        self._state[i, self._qvel] = qvel
-        self._t[i] = 0
+    def _seed(self, seeds: list[int] | None) -> None:
+        self._rngs = [np.random.default_rng(s) for s in (seeds or [None] * self.num_envs)]
+
+    def _generators(self) -> list[np.random.Generator]:
+        return self._rngs
+
+    def _initial_state(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        return sample_initial_state(self._rngs[i], self.num_links)
 
     def _observe(self, envs: np.ndarray | slice = slice(None)) -> np.ndarray:
         return observe(self._state[envs, self._qpos], self._state[envs, self._qvel])
 
-    def get_state(self) -> dict[str, Any]:
-        """The swimmers' physics state, step counters and RNG states (for checkpoints)."""
-        return {"state": self._state.copy(), "t": self._t.copy(), "pending": self._pending.copy(),
-                "rngs": json.dumps([r.bit_generator.state for r in self._rngs])}
+    def _front_xy(self) -> np.ndarray:
+        """The front's origin (the slides, qpos[0:2]) of every env, a copy: ``info`` must not change with the state."""
+        return self._state[:, self._qpos][:, :2].copy()
 
-    def set_state(self, state: dict[str, Any]) -> None:
-        if state["state"].shape != self._state.shape:
-            raise ValueError(f"env state has shape {state['state'].shape}, expected {self._state.shape}")
-        self._state[:], self._t[:], self._pending[:] = state["state"], state["t"], state["pending"]
-        for rng, s in zip(self._rngs, json.loads(state["rngs"]), strict=True):
-            rng.bit_generator.state = s
+    def _reset_info(self) -> dict[str, np.ndarray]:
+        return position_info(self._front_xy())
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed list has {len(seeds)} entries, expected num_envs={self.num_envs}")
-            self._rngs = [np.random.default_rng(s) for s in seeds]
-        for i in range(self.num_envs):
-            self._reset_env(i)
-        self._pending[:] = False
-        return self._observe(), position_info(self._state[:, self._xy].copy())
-
-    def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, self.layout.num_joints)
-        if not np.isfinite(actions).all():  # one check of the whole batch; the details only on failure
-            raise nonfinite_action_error(actions, batched=True)
-        xy_before = self._state[:, self._xy].copy()
-        self._ctrl[:] = actions[:, None, :]
-        self._rollout.rollout(self._models, self._datas, self._state, self._ctrl, nstep=FRAME_SKIP,
-                              control_spec=mujoco.mjtState.mjSTATE_CTRL.value, skip_checks=True,
-                              state=self._out, sensordata=self._sensor)
-        self._state[:] = self._out[:, -1]
-        self._t += 1
-        # next-step autoreset only: the envs whose episode ended last step start their next one instead
-        pending = np.flatnonzero(self._pending) if self._next_step else ()
-        for i in pending:
-            self._reset_env(i)
-        rewards, info = step_terms(xy_before, self._state[:, self._xy].copy(), actions)
+    def _transition(self, qpos_before: np.ndarray, actions: np.ndarray,
+                    pending: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        rewards, info = step_terms(qpos_before[:, :2], self._front_xy(), actions)
         if len(pending):  # no transition: its "before" is the last episode's end
             for key in ("x_velocity", "y_velocity", "reward_forward", "reward_ctrl"):
                 info[key][pending] = 0.0
             rewards[pending] = 0.0
-        obs = self._observe()
-        truncated = self._t >= self.max_episode_steps
-        if self._next_step:
-            self._pending[:] = truncated
-        elif truncated.any():
-            info["final_obs"], info["_final_obs"] = obs.copy(), truncated.copy()
-            for i in np.flatnonzero(truncated):
-                self._reset_env(i)
-            obs[truncated] = self._observe(truncated)
-        return obs, rewards, np.zeros(self.num_envs, bool), truncated, info
+        return self._observe(), rewards, info
