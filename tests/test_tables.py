@@ -253,3 +253,37 @@ def test_the_control_needs_paired_demonstrations_only_where_own_is_clearly_worse
     worse = paired.assign(other_demos="own", ratio_zero=paired["ratio_zero"] - 0.3 + 0.01 * np.arange(20) % 0.05)
     lines, verdict = tables.control_rows(paired, worse)
     assert verdict == "needs paired demonstrations" and lines["difference"].iloc[-1].startswith("-0.")
+
+
+def test_check_figures_wants_the_confirmatory_tables_whole(tmp_path):
+    """``xdim check-figures --confirm``: a row per method and pair on the same seeds, every run listed, the control's
+    summary line, every body's expert, both paper-budget rows, and the two learning-curve figures."""
+    import matplotlib.pyplot as plt
+
+    from xdimlib.reports.check import check_confirm
+
+    def write(name: str, rows: list[dict]) -> None:
+        tables.write_frame(pd.DataFrame(rows), tmp_path, name, "confirm/01_protocol", "quick", name)
+
+    assert len(check_confirm(tmp_path)) == 5 and all(p.startswith("missing") for p in check_confirm(tmp_path))
+    cells = [{"method": m, "pair": f"{L} → {M}", "seeds": 2} for m, _ in grids.CONFIRM_ROWS for L, M in grids.CONFIRM_JOINTS]
+    write("confirm", cells)
+    write("confirm_runs", [{"row": c["method"], "seed": s} for c in cells for s in (100, 101)])
+    write("confirm_control", [{"pair": "3 → 2", "seed": "100"}, {"pair": "all", "seed": "1 runs"}])
+    write("confirm_experts", [{"joints": j} for j in range(2, 7)])
+    write("paper_budget", [{"row": i} for i in range(5)])
+    for name in ("learning_curves_confirm.png", "learning_curves_paper_budget.png"):
+        fig, ax = plt.subplots(figsize=(3, 3))
+        ax.plot([0, 1, 2], [0, 1, 0])
+        fig.savefig(tmp_path / name)
+        plt.close(fig)
+    assert check_confirm(tmp_path) == []
+    write("confirm", cells[:-1] + [{**cells[-1], "seeds": 1}])
+    assert check_confirm(tmp_path) == [f"{tmp_path / 'confirm.csv'}: its rows have [1, 2] seeds, expected the same "
+                                       "for every row"]
+    write("confirm", cells[:-1])
+    assert check_confirm(tmp_path)[0] == f"{tmp_path / 'confirm.csv'} has {len(cells) - 1} rows, expected {len(cells)} " \
+        "(a method and pair each)"
+    write("confirm", cells)
+    write("confirm_control", [{"pair": "3 → 2", "seed": "100"}])
+    assert check_confirm(tmp_path) == [f"{tmp_path / 'confirm_control.csv'} lacks its runs or its summary line"]

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..pipeline import grids
+from ..sim.envs import MAX_JOINTS, MIN_JOINTS
 from .tables import read_table_csv
 
 
@@ -25,8 +26,6 @@ FIGURES = ("fig4_attention.png", "fig4_attention.pdf", "learning_curves.png", "l
 
 def check_figures(directory: str | Path) -> list[str]:
     """Problems found in a figures folder (empty when all is well)."""
-    import matplotlib.image
-
     directory = Path(directory)
     problems = []
     for name, rows in EXPECTED_ROWS.items():
@@ -54,7 +53,19 @@ def check_figures(directory: str | Path) -> list[str]:
             problems.append(f"{imitated} has {runs} runs, expected seeds × {len(rows)} rows")
         elif table.iloc[1:, 4:].isna().any().any():
             problems.append(f"{imitated} has runs without a separability")
-    for name in FIGURES:
+    problems += _images(directory, FIGURES)
+    return problems
+
+
+CONFIRM_FIGURES = ("learning_curves_confirm.png", "learning_curves_paper_budget.png")
+
+
+def _images(directory: Path, names: tuple[str, ...]) -> list[str]:
+    """Problems with the figures ``names`` in ``directory``: missing, empty, or a PNG that is not a real figure."""
+    import matplotlib.image
+
+    problems = []
+    for name in names:
         path = directory / name
         if not path.exists() or path.stat().st_size == 0:
             problems.append(f"missing or empty {path}")
@@ -63,3 +74,32 @@ def check_figures(directory: str | Path) -> list[str]:
             if img.ndim != 3 or min(img.shape[:2]) < 100 or float(np.std(img)) < 0.01:
                 problems.append(f"{path} is not a real figure (shape {img.shape}, std {np.std(img):.4f})")
     return problems
+
+
+def check_confirm(directory: str | Path) -> list[str]:
+    """Problems found in the tables and figures of ``./run_all.sh --confirm`` (empty when all is well): the protocol's
+    table holds a row per method and pair, each on the same seeds, every one of those runs is listed, the control
+    ends with its summary line, the expert table has every body and the paper-budget table both rows."""
+    directory = Path(directory)
+    tables = {name: directory / f"{name}.csv" for name in
+              ("confirm", "confirm_runs", "confirm_control", "confirm_experts", "paper_budget")}
+    problems = [f"missing {path}" for path in tables.values() if not path.exists()]
+    if problems:
+        return problems
+    confirm = read_table_csv(tables["confirm"])
+    cells = len(grids.CONFIRM_ROWS) * len(grids.CONFIRM_JOINTS)
+    if len(confirm) != cells:
+        problems.append(f"{tables['confirm']} has {len(confirm)} rows, expected {cells} (a method and pair each)")
+    seeds = set(confirm["seeds"])
+    if len(seeds) != 1:
+        problems.append(f"{tables['confirm']}: its rows have {sorted(seeds)} seeds, expected the same for every row")
+    elif len(read_table_csv(tables["confirm_runs"])) != cells * seeds.pop():
+        problems.append(f"{tables['confirm_runs']} does not list every run of {tables['confirm']}")
+    control = read_table_csv(tables["confirm_control"])
+    if len(control) < 2 or control["pair"].iloc[-1] != "all":
+        problems.append(f"{tables['confirm_control']} lacks its runs or its summary line")
+    if len(read_table_csv(tables["confirm_experts"])) != len(range(MIN_JOINTS, MAX_JOINTS + 1)):
+        problems.append(f"{tables['confirm_experts']} lacks a body's expert")
+    if len(read_table_csv(tables["paper_budget"])) != 3 + len(grids.PAPER_BUDGET_METHODS):
+        problems.append(f"{tables['paper_budget']} lacks a row")
+    return problems + _images(directory, CONFIRM_FIGURES)
