@@ -163,7 +163,8 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
     experts = {e: seeds for e, seeds in experts_needed(configs, budget).items() if not demos_ready(e, results, seeds)}
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
-    phases = [[(_expert_job, (e, results, seeds), e.total_steps) for e, seeds in experts.items()],
+    trained = {e for e in experts if (expert_dir(e, results) / "final.json").exists()}  # demonstrations only to make
+    phases = [[(_expert_job, (e, results, seeds), 0 if e in trained else e.total_steps) for e, seeds in experts.items()],
               [(_imitation_job, (c, budget, results), run_env_steps(c)) for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
         execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
