@@ -100,7 +100,7 @@ def test_errors_name_the_parameter():
         StateShaper(3, 2, insert_value=float("nan"))
     with pytest.raises(ValueError, match="insert_value must be a number"):
         StateShaper(3, 2, insert_value="zero")
-    with pytest.raises(ValueError, match="obs has width 15, expected 3\\*2\\+6=12"):
+    with pytest.raises(ValueError, match="obs has width 15, expected 12 for agent_joints=2"):
         shape_state(np.zeros(15), 3, 2, slots=(1,))
     with pytest.raises(ValueError, match="slots must have L − M = 1 entries"):
         shape_state(s, 3, 2, slots=(1, 2))
@@ -129,3 +129,27 @@ def test_a_shaper_names_the_dims_it_fills(rng):
     assert StateShaper(3, 3).inserted().size == 0
     with pytest.raises(ValueError, match="insert_slot='random' inserts into other dims in every episode"):
         StateShaper(3, 2, "random").inserted()
+
+
+def test_shaping_works_on_the_swimmers_layout_unchanged():
+    """A 5-link swimmer whose hinges 3 and 4 are straight and at rest, those hinges dropped, is a 3-link state;
+    shaping it with on-manifold values at slots 3 and 4 gives the 5-link state back, numpy and torch alike."""
+    from xdimlib.sim.swimmer import SwimmerEnv, SwimmerLayout
+
+    env = SwimmerEnv(5)
+    env.reset(seed=2)
+    env.data.qpos[2 + 3:] = 0.0  # hinges 3, 4 (after x, y and the front's angle)
+    env.data.qvel[2 + 3:] = 0.0
+    five = np.concatenate([env.data.qpos[2:], env.data.qvel]).astype(np.float32)
+    big, small = SwimmerLayout(5), SwimmerLayout(3)
+    kept = np.concatenate([big.group(g)[:2] for g in big.GROUPS])
+    three = np.empty(small.dim, np.float32)
+    three[small.common], three[np.concatenate([small.group(g) for g in small.GROUPS])] = five[big.common], five[kept]
+    shaper = StateShaper(5, 3, insert_slot=3, insert_value="on-manifold", layout=SwimmerLayout)
+    np.testing.assert_array_equal(shaper(three), five)
+    np.testing.assert_array_equal(shaper(torch.as_tensor(three)).numpy(), five)
+    np.testing.assert_array_equal(shaper.inserted(), np.sort(np.concatenate([big.joint(3), big.joint(4)])))
+    with pytest.raises(ValueError, match="insert_slot must be distinct joints in 1..4"):
+        resolve_slots(4, 5, 3, SwimmerLayout)  # slots 4 and 5 of a swimmer with four hinges
+    with pytest.raises(ValueError, match="expert_joints must be an integer in 3..6"):
+        resolve_slots(1, 2, 3, SwimmerLayout)

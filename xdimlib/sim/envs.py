@@ -62,6 +62,10 @@ class StateLayout:
 
     GROUPS = ("cos", "sin", "vel")
     """The per-joint groups, in observation order."""
+    AT_REST = (1.0, 0.0, 0.0)
+    """Each group's value for a joint at θ = 0 and at rest (on-manifold state shaping)."""
+    check_size = staticmethod(check_num_joints)
+    """The size a layout is made from, checked: its number of joints."""
     COMMON = ("x_f", "y_f", "z_f", "x_t", "y_t", "z_t")
     """The joint-independent dims (s_common), in observation order."""
 

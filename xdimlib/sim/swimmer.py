@@ -94,6 +94,10 @@ class SwimmerLayout:
 
     GROUPS = ("angle", "vel")
     """The per-hinge groups, in observation order."""
+    AT_REST = (0.0, 0.0)
+    """Each group's value for a hinge straight and at rest (on-manifold state shaping)."""
+    check_size = staticmethod(check_num_links)
+    """The size a layout is made from, checked: its number of links."""
     COMMON = ("θ0", "ẋ0", "ẏ0", "θ̇0")
     """The front's dims (s_common), in observation order."""
 
