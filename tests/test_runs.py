@@ -226,6 +226,9 @@ def test_a_new_expert_draw_and_own_demonstrations_are_what_the_run_reads(tiny_co
     assert table["other_demos"].tolist() == ["paired", "own"] and table["expert_seed"].tolist() == [7, 7]
     cost = sum(runs.expert_env_steps(experts[j], tiny_copy) for j in (3, 6, 4, 5))
     assert table["cost_env_steps"].tolist() == [f["env_steps"] + cost for f in finals]
+    listed = runs.catalogue(tiny_copy).set_index("folder")["experts"]
+    assert [listed[runs.imitation_dir(c, TINY_BUDGET, tiny_copy).name] for c in (paired, own)] == [
+        "draw 7", "draw 7, others on their own targets"]
     with pytest.raises(ValueError, match="other_demos='own' means nothing for gail\\+shaping"):
         small("gail+shaping", other_demos="own").validate()
 

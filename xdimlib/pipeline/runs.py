@@ -416,7 +416,7 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
                                        "r_z", "final_distance"])
 
 
-OPTIONS = ("action_prior", "negatives", "insert", "attention")
+OPTIONS = ("action_prior", "negatives", "insert", "attention", "experts")
 """The catalogue's columns of the settings that tell two imitation runs of one method and bodies apart."""
 
 
@@ -426,4 +426,6 @@ def _options(config: dict) -> dict[str, object]:
         return dict.fromkeys(OPTIONS, "")
     return {"action_prior": f"{config.get('action_prior'):g}", "negatives": config.get("negatives"),
             "insert": f"slot {config.get('insert_slot')}, v {config.get('insert_value')}",
-            "attention": "on" if config.get("attention") else "off"}
+            "attention": "on" if config.get("attention") else "off",
+            "experts": f"draw {config.get('expert_seed', 0)}"
+                       + (", others on their own targets" if config.get("other_demos") == "own" else "")}
