@@ -169,3 +169,24 @@ def test_fewer_steps_than_one_rollout_are_the_one_rollout_run_and_said_so(tiny_c
     assert main([*base, "--steps", "3200"]) == 0
     assert "(reused from the cache)" in capsys.readouterr().out
     assert len([p for p in (tiny_copy / "imitation").iterdir() if p.is_dir()]) == 1
+
+
+def test_the_commit_of_a_fresh_clone_is_known_at_once_whatever_its_notebook_filter_costs(tmp_path):
+    """A fresh clone's first git status compares every notebook through its clean filter (nbstripout: a Python start
+    each); commit() bypasses it, so a slow filter neither delays it nor makes it fail, and an edit is still seen."""
+    import time
+    from pathlib import Path
+
+    from xdimlib.core.provenance import commit
+
+    root = Path(__file__).resolve().parent.parent
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(root), str(clone)], check=True)
+    subprocess.run(["git", "-C", str(clone), "config", "filter.nbstripout.clean", "sleep 30; cat"], check=True)
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    start = time.perf_counter()
+    assert commit(clone) == head and time.perf_counter() - start < 20
+    (clone / "xdimlib" / "plan.py").write_text("# edited\n")
+    assert commit.__wrapped__(clone) == f"{head}-dirty"
+    assert commit(tmp_path) == "not a git checkout"

@@ -46,18 +46,32 @@ def machine() -> dict[str, str]:
     return {"cpu": cpu_model(), "cpu_isa": cpu_isa(), **numerics.record(), "platform": platform.platform()}
 
 
+GIT_TIMEOUT_S = 60
+"""How long a git command may take before the commit is recorded without it."""
+
+
 @functools.cache
-def commit() -> str:
-    """The git commit of the checkout the package runs from ('<sha>', '<sha>-dirty' with uncommitted changes), or
-    'not a git checkout' (an installed copy)."""
-    checkout = Path(__file__).resolve().parents[2]
+def commit(checkout: Path = Path(__file__).resolve().parents[2]) -> str:
+    """The git commit of the checkout the package runs from ('<sha>', '<sha>-dirty' with uncommitted changes,
+    '<sha>-unknown' where git status did not answer), or 'not a git checkout' (an installed copy).
+
+    The notebooks' nbstripout filter is bypassed (``cat``): in a fresh clone git status would otherwise start it once
+    per notebook (about 30 s here) to compare them with the index. The committed notebooks hold no outputs, so
+    unfiltered they compare alike; one run with outputs in it counts as a change. ``checkout``: the package's own
+    by default."""
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(checkout), "-c", "filter.nbstripout.clean=cat", *args],
+                              capture_output=True, text=True, timeout=GIT_TIMEOUT_S, check=True).stdout.strip()
+
     try:
-        sha = subprocess.run(["git", "-C", str(checkout), "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                             text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(checkout), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        sha = git("rev-parse", "--short=12", "HEAD")
     except (OSError, subprocess.SubprocessError):
         return "not a git checkout"
+    try:
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return f"{sha}-unknown"
     return f"{sha}-dirty" if dirty else sha
 
 
