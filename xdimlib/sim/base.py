@@ -36,6 +36,13 @@ def nonfinite_action_error(actions: np.ndarray, batched: bool) -> ValueError:
     return ValueError(f"action contains non-finite values ({', '.join(kinds)}) at {at}{more}")
 
 
+def check_count(value: object, name: str, low: int, high: int) -> int:
+    """A body's size (joints, links) as an int in low..high, or one ValueError naming ``name``."""
+    if not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in {low}..{high}, got {value!r}")
+    return int(value)
+
+
 class MujocoEnv(gym.Env):
     """One body of a family: the keywords ``gym.make`` passes checked, ``render_mode`` None or 'rgb_array' (frames of
     ``width`` × ``height`` from the model's camera ``camera``), and closing the renderer."""
@@ -162,10 +169,14 @@ class BatchedMujocoEnv(VectorEnv):
         """``reset``'s info, one array per key."""
         raise NotImplementedError
 
-    def _transition(self, qpos_before: np.ndarray, actions: np.ndarray,
+    def _before_step(self) -> Any:
+        """What :meth:`_transition` needs of the state before the step (nothing by default)."""
+        return None
+
+    def _transition(self, before: Any, actions: np.ndarray,
                     pending: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-        """(observations, rewards, info) after a step from ``qpos_before`` with ``actions``; the ``pending`` envs
-        (next-step autoreset) have just been reset and earn nothing."""
+        """(observations, rewards, info) after a step from ``before`` (:meth:`_before_step`) with ``actions``; the
+        ``pending`` envs (next-step autoreset) have just been reset and earn nothing."""
         raise NotImplementedError
 
     # --- the rest is common ---
@@ -205,7 +216,7 @@ class BatchedMujocoEnv(VectorEnv):
         actions = np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape)
         if not np.isfinite(actions).all():  # one check of the whole batch; the details only on failure
             raise nonfinite_action_error(actions, batched=True)
-        qpos_before = self._state[:, self._qpos].copy()
+        before = self._before_step()
         self._ctrl[:] = actions[:, None, :]
         self._rollout.rollout(self._models, self._datas, self._state, self._ctrl, nstep=self._frame_skip,
                               control_spec=mujoco.mjtState.mjSTATE_CTRL.value, skip_checks=True,
@@ -216,7 +227,7 @@ class BatchedMujocoEnv(VectorEnv):
         pending = np.flatnonzero(self._pending) if self._next_step else ()
         for i in pending:
             self._reset_env(i)
-        obs, rewards, info = self._transition(qpos_before, actions, pending)
+        obs, rewards, info = self._transition(before, actions, pending)
         truncated = self._t >= self.max_episode_steps
         if self._next_step:
             self._pending[:] = truncated

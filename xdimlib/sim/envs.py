@@ -25,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from .base import BatchedMujocoEnv, MujocoEnv, nonfinite_action_error
+from .base import BatchedMujocoEnv, MujocoEnv, check_count, nonfinite_action_error
 
 MIN_JOINTS, MAX_JOINTS = 2, 6
 ARM_LENGTH = 0.2
@@ -43,9 +43,7 @@ SUCCESS_DISTANCE = 0.02
 
 
 def check_num_joints(num_joints: int, name: str = "num_joints") -> int:
-    if not isinstance(num_joints, (int, np.integer)) or not MIN_JOINTS <= num_joints <= MAX_JOINTS:
-        raise ValueError(f"{name} must be an integer in {MIN_JOINTS}..{MAX_JOINTS}, got {num_joints!r}")
-    return int(num_joints)
+    return check_count(num_joints, name, MIN_JOINTS, MAX_JOINTS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -348,7 +346,7 @@ class BatchedReacherEnv(BatchedMujocoEnv):
     def _reset_info(self) -> dict[str, np.ndarray]:
         return {"distance": observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)[1]}
 
-    def _transition(self, qpos_before: np.ndarray, actions: np.ndarray,
+    def _transition(self, before: None, actions: np.ndarray,
                     pending: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         obs, dist = observe(self._state[:, self._qpos], self._state[:, self._qvel], self.num_joints)
         r_dist, r_ctrl = reward_terms(dist, actions)

@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from .base import BatchedMujocoEnv, MujocoEnv, nonfinite_action_error
+from .base import BatchedMujocoEnv, MujocoEnv, check_count, nonfinite_action_error
 
 MIN_LINKS, MAX_LINKS = 3, 6
 """The bodies: 3 links (Swimmer-v5's) to 6."""
@@ -72,9 +72,7 @@ RESET_NOISE_SCALE = 0.1
 
 
 def check_num_links(num_links: int, name: str = "num_links") -> int:
-    if not isinstance(num_links, (int, np.integer)) or not MIN_LINKS <= num_links <= MAX_LINKS:
-        raise ValueError(f"{name} must be an integer in {MIN_LINKS}..{MAX_LINKS}, got {num_links!r}")
-    return int(num_links)
+    return check_count(num_links, name, MIN_LINKS, MAX_LINKS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -358,9 +356,12 @@ class BatchedSwimmerEnv(BatchedMujocoEnv):
     def _reset_info(self) -> dict[str, np.ndarray]:
         return position_info(self._front_xy())
 
-    def _transition(self, qpos_before: np.ndarray, actions: np.ndarray,
+    def _before_step(self) -> np.ndarray:
+        return self._front_xy()
+
+    def _transition(self, before: np.ndarray, actions: np.ndarray,
                     pending: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-        rewards, info = step_terms(qpos_before[:, :2], self._front_xy(), actions)
+        rewards, info = step_terms(before, self._front_xy(), actions)
         if len(pending):  # no transition: its "before" is the last episode's end
             for key in ("x_velocity", "y_velocity", "reward_forward", "reward_ctrl"):
                 info[key][pending] = 0.0
