@@ -1,3 +1,5 @@
+import dataclasses
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -5,12 +7,17 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import xdimlib  # noqa: F401  (registers xdimlib/Swimmer-v0)
+from xdimlib.learn.evaluate import EVAL_SEED, evaluate, random_policy
+from xdimlib.learn.experts import SWIMMER_PPO, ExpertConfig, load_demos, load_expert, make_demos, train_expert
+from xdimlib.learn.ppo import Agent
+from xdimlib.pipeline.runs import expert_config, expert_dir, expert_fields
 from xdimlib.sim.swimmer import (
     EPISODE_STEPS,
     BatchedSwimmerEnv,
     SwimmerEnv,
     SwimmerLayout,
     build_swimmer_spec,
+    com_position,
     com_velocity,
     observe,
 )
@@ -163,6 +170,21 @@ def test_com_velocity_is_mujocos_centre_of_mass_velocity(rng, n):
     np.testing.assert_allclose(com_velocity(obs[0], n), want[0], atol=1e-12)
 
 
+@pytest.mark.parametrize("n", LINKS)
+def test_com_position_is_mujocos_centre_of_mass(rng, n):
+    """The centre of mass from the front's origin and the observation equals MuJoCo's subtree centre of mass."""
+    env = SwimmerEnv(n)
+    env.reset(seed=0)
+    xy, obs, want = [], [], []
+    for _ in range(20):
+        env.data.qpos[:], env.data.qvel[:] = random_state(rng, env.model)
+        mujoco.mj_forward(env.model, env.data)
+        xy.append(env.data.qpos[:2].copy())
+        obs.append(np.concatenate([env.data.qpos[2:], env.data.qvel]))
+        want.append(env.data.body("torso").subtree_com[:2].copy())
+    np.testing.assert_allclose(com_position(np.stack(xy), np.stack(obs), n), np.stack(want), atol=1e-12)
+
+
 @pytest.mark.parametrize("n", [3, 5])
 def test_batched_env_equals_single_envs_bit_for_bit(rng, n):
     """Both step from a cold constraint solver, so they agree exactly, hinge limits and resets included."""
@@ -270,3 +292,45 @@ def test_render_rgb_array():
     env.close()
     assert frame.shape == (96, 96, 3) and frame.dtype == np.uint8
     assert frame.std() > 5  # an image with content, not a blank buffer
+
+
+# --- experts and scoring, through the family-independent trainer ---------------------------------------------
+
+
+def test_swimmer_score_counts_the_centre_of_mass_forward_distance():
+    """evaluate's swimmer score: the return is Swimmer-v5's, and the forward distance is MuJoCo's centre of mass
+    moved along x over the episode, stepped here by the single env."""
+    policy = random_policy(3, seed=4)
+    score = evaluate(policy, 4, episodes=1, family="swimmer")
+    env, again = SwimmerEnv(4), random_policy(3, seed=4)
+    obs, _ = env.reset(seed=EVAL_SEED)
+    mujoco.mj_subtreeVel(env.model, env.data)
+    start, total = env.data.body("torso").subtree_com[0], 0.0
+    for _ in range(EPISODE_STEPS):
+        obs, reward, *_ = env.step(np.clip(again(obs[None])[0], -1, 1))
+        total += reward
+    mujoco.mj_forward(env.model, env.data)
+    assert score.ret == pytest.approx(total, rel=1e-9)
+    assert score.forward_distance == pytest.approx(env.data.body("torso").subtree_com[0] - start, abs=1e-6)
+    assert score.ret == pytest.approx(score.ret_forward + score.ret_ctrl)
+
+
+@pytest.mark.slow
+def test_swimmer_expert_trains_demonstrates_and_resumes_as_a_reacher_does(tmp_path):
+    ppo = dataclasses.replace(SWIMMER_PPO, num_envs=8, num_steps=50, minibatch_size=400, update_epochs=1)
+    config = ExpertConfig(joints=4, family="swimmer", total_steps=800, select_every=400, select_episodes=2, ppo=ppo)
+    final = train_expert(config, tmp_path / "expert", progress=False)
+    assert set(expert_fields("swimmer")) <= set(final) and final["family"] == "swimmer"
+    agent = load_expert(tmp_path / "expert")
+    assert isinstance(agent, Agent) and agent.log_std.shape == (3,)  # 4 links: 3 hinges
+    meta = make_demos(tmp_path / "expert", tmp_path / "demos", episodes=2)
+    demos = load_demos(tmp_path / "demos")
+    assert demos.obs.shape == (2, EPISODE_STEPS, 10) and demos.layout == SwimmerLayout(4)
+    assert meta["family"] == "swimmer" and demos.episode_end[:, -1].all() and not demos.episode_end[:, :-1].any()
+    np.testing.assert_array_equal(demos.next_obs[:, :-1], demos.obs[:, 1:])
+    # the budget's swimmer expert has its own folder name and PPO; a reacher's config has no family key
+    swimmer = expert_config(3, 0, "quick", "swimmer")
+    assert swimmer.ppo.gamma == 0.9999 and expert_dir(swimmer, tmp_path).name.startswith("expert-swimmer-l3-s0-")
+    assert "family" not in expert_config(3, 0, "quick").to_dict()
+    with pytest.raises(ValueError, match="joints must be an integer in 3..6, got 2"):
+        expert_config(2, 0, "quick", "swimmer")

@@ -33,19 +33,16 @@ from .core.provenance import __version__  # noqa: F401  (xdimlib.__version__)
 
 numerics.verify()
 
-ENVS = (("xdimlib/Reacher-v0", "envs", "ReacherEnv", "BatchedReacherEnv", 50),
-        ("xdimlib/Swimmer-v0", "swimmer", "SwimmerEnv", "BatchedSwimmerEnv", 1000))
-"""The task families registered with gymnasium: (id, module of xdimlib.sim, single env, batched env, episode steps
-as gymnasium's Reacher-v5 and Swimmer-v5; the batched envs truncate themselves)."""
-
+from .sim.families import FAMILIES
 
 
 def _register() -> None:
-    for env_id, module, single, batched, steps in ENVS:
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=f"xdimlib.sim.{module}:{single}",
-                         vector_entry_point=f"xdimlib.sim.{module}:{batched}", max_episode_steps=steps,
-                         disable_env_checker=True)
+    """Register every task family (``sim.families``) with gymnasium; its modules load on the first ``gym.make``."""
+    for family in FAMILIES.values():
+        if family.env_id not in gym.registry:
+            single, batched = family.entry_points()
+            gym.register(id=family.env_id, entry_point=single, vector_entry_point=batched,
+                         max_episode_steps=family.episode_steps, disable_env_checker=True)
 
 
 _register()

@@ -5,7 +5,6 @@ Timings are medians of several repeats; the machine is shared and noisy, so read
 
 from __future__ import annotations
 
-import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -16,7 +15,7 @@ import mujoco
 import numpy as np
 
 from .sim.envs import EPISODE_STEPS, FRAME_SKIP, BatchedReacherEnv, ReacherEnv, StateLayout
-from .sim.swimmer import BatchedSwimmerEnv
+from .sim.families import FAMILIES, TaskFamily
 
 
 def median_rates(fns: dict[str, Callable[[], int]], repeats: int = 5) -> dict[str, float]:
@@ -68,46 +67,30 @@ def vector_env_rate(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> Ca
     return run
 
 
-@dataclasses.dataclass(frozen=True)
-class EnvFamily:
-    """A task family as ``bench envs`` times it: gymnasium's env beside ours, which generalises its body."""
-
-    reference: str
-    """gymnasium's id (its one body, single and in a SyncVectorEnv)."""
-    ours: str
-    """Our registered id (single)."""
-    batched: type[gym.vector.VectorEnv]
-    """Our batched env."""
-    size: str
-    """The keyword of our body's size ('num_joints', 'num_links')."""
-    targets: tuple[str, str] | None = None
-    """The targets of its ratios batched / SyncVectorEnv and single / gymnasium, where the project set them."""
-
-    def labels(self, num_envs: int) -> tuple[str, str, str, str]:
-        """Its rows: gymnasium's single and SyncVectorEnv, ours single and batched."""
-        return (f"gymnasium {self.reference}", f"gymnasium {self.reference} SyncVectorEnv({num_envs})",
-                f"xdimlib {self.ours.removeprefix('xdimlib/')}", f"xdimlib {self.batched.__name__}({num_envs})")
+ENV_TARGETS = {"reacher": ("≥ 2x", "≥ 1x")}
+"""The targets of a family's ratios batched / SyncVectorEnv and single / gymnasium, where the project set them."""
 
 
-ENV_FAMILIES = (EnvFamily("Reacher-v5", "xdimlib/Reacher-v0", BatchedReacherEnv, "num_joints", ("≥ 2x", "≥ 1x")),
-                EnvFamily("Swimmer-v5", "xdimlib/Swimmer-v0", BatchedSwimmerEnv, "num_links"))
-"""The task families ``bench envs`` times, in the order it prints them."""
+def env_labels(family: TaskFamily, num_envs: int) -> tuple[str, str, str, str]:
+    """A family's rows in ``bench envs``: gymnasium's single and SyncVectorEnv, ours single and batched."""
+    return (f"gymnasium {family.reference}", f"gymnasium {family.reference} SyncVectorEnv({num_envs})",
+            f"xdimlib {family.env_id.removeprefix('xdimlib/')}", f"xdimlib {family.batched}({num_envs})")
 
 
 def bench_envs(num_envs: int = 64, num_joints: int = 2, steps: int = 20 * EPISODE_STEPS,
                repeats: int = 5, num_links: int = 3) -> dict[str, float]:
-    """env-steps/s of raw MuJoCo (the reacher), then for each task family (``ENV_FAMILIES``) gymnasium's env
+    """env-steps/s of raw MuJoCo (the reacher), then for each task family (``sim.families``) gymnasium's env
     (single and SyncVectorEnv) and ours (single, batched), then our batched reacher on 2 physics threads."""
     sizes = {"num_joints": num_joints, "num_links": num_links}
     fns = {"raw mj_step (1 core)": raw_mujoco_rate(num_joints, steps * 10)}
-    for family in ENV_FAMILIES:
-        body = {family.size: sizes[family.size]}
-        reference, reference_vec, single, batched = family.labels(num_envs)
+    for family in FAMILIES.values():
+        size = sizes[family.size]
+        reference, reference_vec, single, batched = env_labels(family, num_envs)
         fns[reference] = single_env_rate(gym.make(family.reference), steps * 10)
         fns[reference_vec] = vector_env_rate(
             gym.make_vec(family.reference, num_envs=num_envs, vectorization_mode="sync"), steps)
-        fns[single] = single_env_rate(gym.make(family.ours, **body), steps * 10)
-        fns[batched] = vector_env_rate(family.batched(num_envs, **body), steps)
+        fns[single] = single_env_rate(gym.make(family.env_id, **{family.size: size}), steps * 10)
+        fns[batched] = vector_env_rate(family.make_batched(num_envs, size), steps)
     fns[f"xdimlib BatchedReacherEnv({num_envs}, 2 threads)"] = vector_env_rate(
         BatchedReacherEnv(num_envs, num_joints, num_threads=2), steps)
     return median_rates(fns, repeats)
@@ -118,9 +101,9 @@ def print_envs(rates: dict[str, float], num_envs: int) -> None:
     for name, rate in rates.items():
         print(f"{name:<{width}}  {rate:>10,.0f} env-steps/s")
     ratios = []
-    for family in ENV_FAMILIES:
-        reference, reference_vec, single, batched = family.labels(num_envs)
-        batched_target, single_target = family.targets or (None, None)
+    for family in FAMILIES.values():
+        reference, reference_vec, single, batched = env_labels(family, num_envs)
+        batched_target, single_target = ENV_TARGETS.get(family.name, (None, None))
         ratios += [(f"ratio batched / gymnasium {family.reference} SyncVectorEnv",
                     rates[batched] / rates[reference_vec], batched_target),
                    (f"ratio single / gymnasium {family.reference}", rates[single] / rates[reference], single_target)]

@@ -380,7 +380,7 @@ class AILTrainer:
             stats.update(sa_return=sa.mean_episode_return(), sa_learned_reward=float(r_sa.mean()))
         self.iteration += 1
         stats.update(step=self.steps, ta_return=ta.mean_episode_return(),
-                     ta_final_distance=float(ta.distance[-1].mean()), ta_learned_reward=float(r_ta.mean()))
+                     ta_final_distance=float(ta.progress[-1].mean()), ta_learned_reward=float(r_ta.mean()))
         att = extractor.attention_weights()
         if att is not None:
             stats.update({f"att[{n}]": float(a) for n, a in zip(extractor.input_names(), att)})

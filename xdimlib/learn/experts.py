@@ -1,4 +1,5 @@
-"""PPO experts trained with the true reward, and their demonstrations D_SE (paper section V).
+"""PPO experts trained with the true reward, and their demonstrations D_SE (paper section V), on any task family
+(``sim.families``: the reacher's bodies by default, the swimmer's).
 
 An expert run folder (trained by ``runloop.train``) holds ``config.json``, ``metrics.csv``,
 ``checkpoint.pt`` while it runs, ``best.pt`` (the policy that scored best on the selection
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +30,8 @@ from ..core.storage import (
     save_npz,
     write_json,
 )
-from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints, clip_actions
+from ..sim.envs import clip_actions
+from ..sim.families import get_family
 from .evaluate import SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
@@ -56,6 +59,16 @@ hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3 −5.09 / −
 −4.32 / −4.85, with 128 arms −4.58 / −4.30, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
 
 
+SWIMMER_PPO = dataclasses.replace(EXPERT_PPO, gamma=0.9999)
+"""The swimmers' experts: the reachers' with γ = 0.9999, the discount Stable-Baselines3's tuned PPO uses on
+Swimmer-v5 (a shorter horizon keeps PPO from learning the serpentine gait: RL Zoo's hyperparameters)."""
+
+EXPERT_PPOS = {"reacher": EXPERT_PPO, "swimmer": SWIMMER_PPO}
+"""Each task family's expert PPO (``ExpertConfig.ppo``'s default there)."""
+
+LATER_FIELDS = {"family": "reacher"}
+"""ExpertConfig's fields added after experts were cached, with the defaults those runs had (``to_dict``)."""
+
 LEARNERS = {"expert": EXPERT_PPO, "imitation": PPOConfig()}
 """The PPO settings a true-reward run can train with: the experts' (``EXPERT_PPO``), or the imitation runs' own
 learner (``AILConfig``'s ``PPOConfig``: hidden layers of 64, the paper's γ), which on the true reward tells what the
@@ -64,10 +77,10 @@ imitation's learner can reach in a budget without imitating (``xdim train-expert
 
 @dataclasses.dataclass(frozen=True)
 class ExpertConfig:
-    """One PPO expert on an N-joint body."""
+    """One PPO expert on a body of a task family."""
 
     joints: int
-    """Number of joints N of the body."""
+    """The body's size: its number of joints N (a reacher), of links (a swimmer)."""
     seed: int = 0
     """The run's seed (``seeds.EXPERT_STREAMS``: the training envs, and the networks and policy noise)."""
     total_steps: int = 1_500_000
@@ -78,6 +91,9 @@ class ExpertConfig:
     """Evaluate on the selection targets every this many steps and keep the best policy."""
     select_episodes: int = 50
     """Episodes of each selection evaluation (deterministic policy)."""
+    family: str = "reacher"
+    """The task family (``sim.families.FAMILIES``); a family other than the reacher takes its PPO from
+    ``EXPERT_PPOS`` (``expert_config`` does)."""
     checkpoint_every: int = 250_000
     """At most this many steps between resumable checkpoints; there is one every fifth of the run at least, so a
     resumed run loses at most a fifth of it (saving one takes no random draws: the result is the same)."""
@@ -88,13 +104,15 @@ class ExpertConfig:
         return max(1, min(self.checkpoint_every, self.total_steps // 5))
 
     def validate(self) -> None:
-        check_num_joints(self.joints, "joints")
+        get_family(self.family).check_size(self.joints, "joints")
         options.steps(self.total_steps, "total_steps")
         options.seed(self.seed)
         self.ppo.validate()
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The config as JSON; a field added after experts were cached (``LATER_FIELDS``) is left out at its default,
+        so that those experts keep their keys."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in LATER_FIELDS or v != LATER_FIELDS[k]}
 
     @classmethod
     def from_dict(cls, d: dict) -> "ExpertConfig":
@@ -111,8 +129,8 @@ class ExpertTrainer:
         config.validate()
         self.config, self.directory = config, directory
         seeds = streams(config.seed, EXPERT_STREAMS)
-        self.ppo = PPO(BatchedReacherEnv(config.ppo.num_envs, config.joints), config.ppo, seeds["policy"],
-                       config.total_steps, env_seed=seeds["envs"])
+        envs = get_family(config.family).make_batched(config.ppo.num_envs, config.joints)
+        self.ppo = PPO(envs, config.ppo, seeds["policy"], config.total_steps, env_seed=seeds["envs"])
         self.best_return, self.best_step = -np.inf, 0
 
     @property
@@ -129,11 +147,12 @@ class ExpertTrainer:
     def evaluate(self) -> dict[str, float]:
         """Score the deterministic policy on the selection targets; keep it in best.pt if it is the best yet."""
         c = self.config
-        score = evaluate(policy_fn(self.ppo.agent), c.joints, c.select_episodes, SELECT_SEED)
+        score = evaluate(policy_fn(self.ppo.agent), c.joints, c.select_episodes, SELECT_SEED, c.family)
         if score.ret > self.best_return:
             self.best_return, self.best_step = score.ret, self.ppo.steps
+            family = {} if c.family == "reacher" else {"family": c.family}  # a reacher's best.pt as it always was
             save_checkpoint(self.directory / "best.pt", {"agent": self.ppo.agent.state_dict(), "joints": c.joints,
-                                                         "hidden": c.ppo.hidden, "step": self.ppo.steps})
+                                                         "hidden": c.ppo.hidden, "step": self.ppo.steps, **family})
         return {"select_return": score.ret}
 
     def progress(self, row: dict[str, float]) -> dict[str, str]:
@@ -142,8 +161,10 @@ class ExpertTrainer:
 
     def finish(self, directory: Path) -> tuple[dict, list[str]]:
         """The best policy scored on the held-out evaluation episodes."""
-        score = evaluate(policy_fn(load_expert(directory)), self.config.joints)
-        return ({"joints": self.config.joints, "seed": self.config.seed, "best_step": self.best_step,
+        c = self.config
+        score = evaluate(policy_fn(load_expert(directory)), c.joints, family=c.family)
+        family = {} if c.family == "reacher" else {"family": c.family}
+        return ({"joints": c.joints, **family, "seed": c.seed, "best_step": self.best_step,
                  "select_return": self.best_return, **{f"eval_{k}": v for k, v in score.to_dict().items()}},
                 ["best.pt"])
 
@@ -161,39 +182,46 @@ def train_expert(config: ExpertConfig, directory: str | Path, progress: bool = T
     directory.mkdir(parents=True, exist_ok=True)
     trainer = ExpertTrainer(config, directory)
     return train(trainer, directory, Schedule(config.total_steps, config.select_every, config.checkpoint_interval),
-                 trainer.finish, f"expert {config.joints} joints seed {config.seed}", progress)
+                 trainer.finish, f"expert {config.joints} {get_family(config.family).unit} seed {config.seed}"
+                 + ("" if config.family == "reacher" else f" ({config.family})"), progress)
+
+
+def load_expert_body(out: str | Path) -> tuple[Agent, str, int]:
+    """The best policy of an expert run directory, its task family and its body's size."""
+    path = Path(out) / "best.pt"
+    state = load_checkpoint(path)
+    try:
+        family, size = state.get("family", "reacher"), int(state["joints"])
+        layout = get_family(family).make_layout(size)
+        agent = Agent(layout.dim, layout.num_joints, int(state["hidden"]))
+        agent.load_state_dict(state["agent"])
+    except (KeyError, RuntimeError, ValueError) as err:
+        raise CorruptFileError(f"expert checkpoint {path} does not hold a policy: {err}") from None
+    return agent, family, size
 
 
 def load_expert(out: str | Path) -> Agent:
     """The best policy of an expert run directory."""
-    path = Path(out) / "best.pt"
-    state = load_checkpoint(path)
-    try:
-        joints = int(state["joints"])
-        agent = Agent(StateLayout(joints).dim, joints, int(state["hidden"]))
-        agent.load_state_dict(state["agent"])
-    except (KeyError, RuntimeError, ValueError) as err:
-        raise CorruptFileError(f"expert checkpoint {path} does not hold a policy: {err}") from None
-    return agent
+    return load_expert_body(out)[0]
 
 
 def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = DEMO_EPISODES, seed: int = DEMO_SEED) -> dict:
     """Roll the expert's deterministic policy out ``episodes`` times: the paper's D_SE (100 trajectories).
 
     Writes ``demos.npz`` (obs, next_obs, actions, rewards, episode_end; each (E, T, ...)) and the
-    sidecar ``demos.json`` (joints, seed, the arrays' sha256, expert checkpoint hash, mean return,
-    version, layout).
+    sidecar ``demos.json`` (joints: the body's size, seed, the arrays' sha256, expert checkpoint hash, mean return,
+    version, layout; and the family, for a family other than the reacher).
     """
     options.positive_int(episodes, "episodes", 100_000)
     expert_dir, out = Path(expert_dir), Path(out)
-    agent = load_expert(expert_dir)
-    joints = agent.log_std.shape[0]
-    layout = StateLayout(joints)
-    envs = BatchedReacherEnv(episodes, joints)
+    agent, family, size = load_expert_body(expert_dir)
+    task = get_family(family)
+    layout = task.make_layout(size)
+    envs = task.make_batched(episodes, size)
     o, _ = envs.reset(seed=seed)
-    T = EPISODE_STEPS
+    T = task.episode_steps
     obs = np.zeros((T, episodes, layout.dim), np.float32)
-    next_obs, actions = np.zeros_like(obs), np.zeros((T, episodes, joints), np.float32)
+    next_obs, actions = np.zeros_like(obs), np.zeros((T, episodes, layout.num_joints), np.float32)
     rewards, ends = np.zeros((T, episodes)), np.zeros((T, episodes), bool)
     for t in range(T):
         obs[t] = o
@@ -205,8 +233,8 @@ def make_demos(expert_dir: str | Path, out: str | Path, episodes: int = DEMO_EPI
     arrays = {"obs": swap(obs), "next_obs": swap(next_obs), "actions": swap(actions), "rewards": swap(rewards),
               "episode_end": swap(ends)}
     save_npz(out / "demos.npz", **arrays)
-    meta = {"joints": joints, "episodes": episodes, "seed": seed, "mean_return": float(rewards.sum(0).mean()),
-            "sha256": arrays_sha256(arrays),
+    meta = {"joints": size, **({} if family == "reacher" else {"family": family}), "episodes": episodes,
+            "seed": seed, "mean_return": float(rewards.sum(0).mean()), "sha256": arrays_sha256(arrays),
             "expert_checkpoint_sha256": file_sha256(expert_dir / "best.pt"), "xdimlib": __version__,
             "layout": layout.to_dict()}
     write_json(out / "demos.json", meta)
@@ -225,8 +253,13 @@ class Demos:
     meta: dict
 
     @property
-    def layout(self) -> StateLayout:
-        return StateLayout(int(self.meta["joints"]))
+    def family(self) -> str:
+        return self.meta.get("family", "reacher")
+
+    @property
+    def layout(self) -> Any:
+        """The demonstrating body's layout (``shaping.Layout``)."""
+        return get_family(self.family).make_layout(int(self.meta["joints"]))
 
 
 def load_demos(directory: str | Path) -> Demos:
@@ -235,9 +268,11 @@ def load_demos(directory: str | Path) -> Demos:
     npz, sidecar = directory / "demos.npz", directory / "demos.json"
     meta = read_json(sidecar)
     try:
-        layout = StateLayout(int(meta["joints"]))
+        family = get_family(meta.get("family", "reacher"), "its family")
+        layout = family.make_layout(int(meta["joints"]))
         if meta["layout"] != layout.to_dict():
-            raise ValueError(f"layout {meta['layout']} does not match a {layout.num_joints}-joint reacher")
+            raise ValueError(f"layout {meta['layout']} does not match a {meta['joints']}-{family.unit[:-1]} "
+                             f"{family.name}")
     except (KeyError, TypeError, ValueError) as err:
         raise CorruptFileError(f"demo sidecar {sidecar} is invalid: {err}") from None
     arrays = load_npz(npz)
@@ -251,7 +286,7 @@ def load_demos(directory: str | Path) -> Demos:
     for key, shape in expected.items():
         if arrays[key].shape != shape:
             raise CorruptFileError(f"demo file {npz}: {key} has shape {arrays[key].shape}, expected {shape} "
-                                   f"for the {layout.num_joints}-joint layout in {sidecar.name}")
+                                   f"for the {meta['joints']}-{family.unit[:-1]} layout in {sidecar.name}")
         if arrays[key].dtype.kind == "f" and not np.all(np.isfinite(arrays[key])):
             raise CorruptFileError(f"demo file {npz}: {key} holds non-finite values")
     if arrays_sha256({k: arrays[k] for k in expected}) != meta.get("sha256"):

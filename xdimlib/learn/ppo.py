@@ -24,7 +24,8 @@ import torch
 from torch import nn
 
 from ..core.seeds import streams, torch_seeded
-from ..sim.envs import BatchedReacherEnv, clip_actions
+from ..sim.base import BatchedMujocoEnv
+from ..sim.envs import clip_actions
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,8 +222,9 @@ class Rollout:
     """(T, K) the true reward of the env (for logging, or for training experts)."""
     reward_ctrl: np.ndarray
     """(T, K) −Σa² of the applied (clipped) action."""
-    distance: np.ndarray
-    """(T, K) fingertip–target distance after the step."""
+    progress: np.ndarray
+    """(T, K) how far the task has come after the step (the env's ``progress`` key of ``info``: the reacher's
+    fingertip–target distance, the swimmer's front x)."""
     terminated: np.ndarray
     """(T, K) true terminal states (never, in the reacher; kept for a general GAE)."""
     episode_end: np.ndarray
@@ -260,7 +262,7 @@ def episode_sums(values: np.ndarray, episode_end: np.ndarray) -> np.ndarray:
 class PPO:
     """One PPO learner on a batched env: ``collect`` a rollout, then ``update`` with given rewards."""
 
-    def __init__(self, envs: BatchedReacherEnv, config: PPOConfig, seed: int, total_steps: int,
+    def __init__(self, envs: BatchedMujocoEnv, config: PPOConfig, seed: int, total_steps: int,
                  env_seed: int | None = None):
         """``seed``: the learner's stream (split into the network initialisation and the action noise and
         minibatch order); ``env_seed``: the envs' (default: ``seed``)."""
@@ -291,7 +293,7 @@ class PPO:
         D, A = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
         obs, next_obs = np.zeros((T, K, D), np.float32), np.zeros((T, K, D), np.float32)
         actions, log_probs = np.zeros((T, K, A), np.float32), np.zeros((T, K), np.float32)
-        rewards, ctrl, dist = np.zeros((T, K)), np.zeros((T, K)), np.zeros((T, K))
+        rewards, ctrl, progress = np.zeros((T, K)), np.zeros((T, K)), np.zeros((T, K))
         terminated, ends, episode = np.zeros((T, K)), np.zeros((T, K)), np.zeros((T, K), np.int64)
         std = self.agent.log_std.detach().exp()
         noise = torch.randn((T, K, A), generator=self.generator)
@@ -305,7 +307,7 @@ class PPO:
                 actions[t] = (folded_mlp(actor, x) + std * noise[t]).numpy()
                 obs[t], episode[t] = self._obs, self._episode
                 o, r, term, trunc, info = envs.step(clip_actions(actions[t]))
-                rewards[t], ctrl[t], dist[t], terminated[t] = r, info["reward_ctrl"], info["distance"], term
+                rewards[t], ctrl[t], progress[t], terminated[t] = r, info["reward_ctrl"], info[envs.progress], term
                 end = term | trunc
                 ends[t] = end
                 next_obs[t] = o
@@ -315,7 +317,7 @@ class PPO:
                     self.episodes += int(end.sum())
                 self._obs = o
         self.steps += T * K
-        return Rollout(obs, next_obs, actions, log_probs, rewards, ctrl, dist, terminated, ends, episode)
+        return Rollout(obs, next_obs, actions, log_probs, rewards, ctrl, progress, terminated, ends, episode)
 
     def _scale(self, rewards: np.ndarray, episode_end: np.ndarray) -> np.ndarray:
         """Divide rewards by the running std of the discounted return (NormalizeReward's rule)."""

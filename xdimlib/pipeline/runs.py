@@ -21,6 +21,7 @@ from ..learn.evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, i
 from ..learn.experts import (
     DEMO_EPISODES,
     DEMO_SEED,
+    EXPERT_PPOS,
     Demos,
     ExpertConfig,
     load_demos,
@@ -31,6 +32,7 @@ from ..learn.experts import (
 from ..learn.ppo import Agent, PPOConfig
 from ..learn.runloop import Schedule, train
 from ..sim.envs import EPISODE_STEPS, StateLayout, check_num_joints
+from ..sim.families import get_family
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
 EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
@@ -39,6 +41,16 @@ EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELEC
 EXPERT_FIELDS: Fields = {"joints": int, "seed": int, "steps": int, "best_step": int, "select_return": NUMBER,
                          "wall_time_s": NUMBER, "eval_ret": NUMBER, "eval_final_distance": NUMBER,
                          "eval_success_rate": NUMBER, "eval_ret_ctrl": NUMBER}
+"""A reacher expert's final.json."""
+SWIMMER_EXPERT_FIELDS: Fields = {**{k: v for k, v in EXPERT_FIELDS.items() if k not in ("eval_final_distance",
+                                                                                      "eval_success_rate")},
+                                 "family": str, "eval_ret_forward": NUMBER, "eval_forward_distance": NUMBER}
+"""A swimmer expert's final.json (``evaluate.SwimmerScore``'s fields)."""
+
+
+def expert_fields(family: str) -> Fields:
+    """The fields of a ``family`` expert's final.json."""
+    return {"reacher": EXPERT_FIELDS, "swimmer": SWIMMER_EXPERT_FIELDS}[get_family(family).name]
 IMITATION_FIELDS: Fields = {"method": str, "expert_joints": int, "agent_joints": int,
                             "insert_slot": (int, str, list), "insert_value": (int, float, str), "attention": bool,
                             "action_prior": NUMBER, "negatives": str, "seed": int, "budget": str, "steps": int,
@@ -51,9 +63,12 @@ IMITATION_FIELDS: Fields = {"method": str, "expert_joints": int, "agent_joints":
 # --- experts and demonstrations ---------------------------------------------------------------------
 
 
-def expert_config(joints: int, seed: int = 0, budget: str | Budget = "default") -> ExpertConfig:
-    joints = check_num_joints(joints, "joints")  # also turns numpy integers into int
-    return ExpertConfig(joints=joints, seed=int(seed), total_steps=get_budget(budget).expert_steps[joints])
+def expert_config(joints: int, seed: int = 0, budget: str | Budget = "default",
+                  family: str = "reacher") -> ExpertConfig:
+    """The budget's expert of the body of size ``joints`` (a reacher's joints, a swimmer's links) in ``family``."""
+    joints = get_family(family).check_size(joints, "joints")  # also turns numpy integers into int
+    return ExpertConfig(joints=joints, seed=int(seed), family=family, ppo=EXPERT_PPOS[family],
+                        total_steps=get_budget(budget).expert_steps_for(family, joints))
 
 
 def expert_spec(config: ExpertConfig) -> dict:
@@ -61,7 +76,8 @@ def expert_spec(config: ExpertConfig) -> dict:
 
 
 def expert_dir(config: ExpertConfig, results: str | Path | None = None) -> Path:
-    return run_dir(results_dir(results), "experts", f"expert-j{config.joints}-s{config.seed}", expert_spec(config))
+    body = f"j{config.joints}" if config.family == "reacher" else f"{config.family}-l{config.joints}"
+    return run_dir(results_dir(results), "experts", f"expert-{body}-s{config.seed}", expert_spec(config))
 
 
 def get_expert(config: ExpertConfig, results: str | Path | None = None, progress: bool = True,
@@ -70,7 +86,7 @@ def get_expert(config: ExpertConfig, results: str | Path | None = None, progress
     config.validate()
     directory = expert_dir(config, results)
     final, _ = cached_run(directory, expert_spec(config), lambda d: train_expert(config, d, progress),
-                          EXPERT_FIELDS, wait=wait)
+                          expert_fields(config.family), wait=wait)
     return directory, final
 
 
@@ -319,8 +335,9 @@ def finished_records(results: str | Path | None = None) -> Iterator[tuple[Path, 
 def verified_folder(folder: Path) -> dict:
     """A finished run folder's final.json, checked as the cache checks it (every field, every artefact's sha256,
     config.json), so that what is read from it is the run its key names; CorruptFileError otherwise."""
-    fields = EXPERT_FIELDS if (folder / "best.pt").exists() else IMITATION_FIELDS
-    return check_final(folder, read_json(folder / "final.json"), fields)
+    final = read_json(folder / "final.json")
+    fields = expert_fields(final.get("family", "reacher")) if (folder / "best.pt").exists() else IMITATION_FIELDS
+    return check_final(folder, final, fields)
 
 
 def _imitation_policy(run: Path) -> tuple[Agent, dict]:
@@ -386,12 +403,14 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
     (``OPTIONS``), status and (finished imitation runs) r_z and the final distance. Status: finished (final.json verified), damaged (final.json does not verify), partial (no
     final.json yet: the step of its last metrics row), or set aside (a ``.corrupt-N`` / ``.restarted-N`` folder)."""
     results, rows = results_dir(results), []
-    for kind, fields in (("experts", EXPERT_FIELDS), ("imitation", IMITATION_FIELDS)):
+    for kind in ("experts", "imitation"):
         for folder in sorted(p for p in (results / kind).glob("*") if p.is_dir()) if (results / kind).exists() else []:
             spec = read_json(folder / "config.json") if (folder / "config.json").exists() else {}
             config = spec.get("expert") or spec.get("ail") or {}
+            fields = expert_fields(config.get("family", "reacher")) if kind == "experts" else IMITATION_FIELDS
             row = {"kind": kind, "folder": folder.name, "method": config.get("method", "PPO (true reward)"),
                    "bodies": (f"{config['expert_joints']} → {config['agent_joints']}" if "agent_joints" in config
+                              else f"{config['family']} {config['joints']}" if "family" in config
                               else str(config.get("joints", "?"))),
                    "steps": config.get("steps", config.get("total_steps")), "seed": config.get("seed"),
                    **_options(config), "r_z": float("nan"), "final_distance": float("nan")}

@@ -101,6 +101,8 @@ class BatchedMujocoEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
     single_env: ClassVar[str]
     """The single env that renders (named when rendering is asked of the batched one)."""
+    progress: ClassVar[str]
+    """The ``info`` key a learner's rollout records each step: how far the task has come."""
 
     def __init__(self, model: mujoco.MjModel, single_spaces: tuple[spaces.Box, spaces.Box], frame_skip: int,
                  num_envs: int, num_threads: int, render_mode: str | None, max_episode_steps: int,

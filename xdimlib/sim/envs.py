@@ -317,6 +317,7 @@ class BatchedReacherEnv(BatchedMujocoEnv):
     """
 
     single_env = "ReacherEnv"
+    progress = "distance"
 
     def __init__(self, num_envs: int = 64, num_joints: int = 2, num_threads: int = 1,
                  render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS,

@@ -231,6 +231,18 @@ def com_weights(num_links: int) -> np.ndarray:
     return centres.mean(axis=0)
 
 
+def headings(obs: np.ndarray, num_links: int) -> np.ndarray:
+    """φ_i = θ0 + … + θi, the heading of every link, batched: (..., 2N + 2) observations → (..., N)."""
+    return np.cumsum(obs[..., SwimmerLayout(num_links).angles], axis=-1)
+
+
+def com_position(front_xy: np.ndarray, obs: np.ndarray, num_links: int) -> np.ndarray:
+    """The centre of mass (x, y), batched: the front's origin (..., 2) (``info``'s x_position, y_position) and the
+    observation (..., 2N + 2) → (..., 2); :func:`com_weights`' sum."""
+    phi, w = headings(obs, num_links), com_weights(num_links)
+    return front_xy + np.stack([(w * np.cos(phi)).sum(-1), (w * np.sin(phi)).sum(-1)], axis=-1)
+
+
 def com_velocity(obs: np.ndarray, num_links: int) -> np.ndarray:
     """z_task of locomotion: the centre of mass's (ẋ, ẏ), batched: (..., 2N + 2) observations → (..., 2).
 
@@ -238,9 +250,7 @@ def com_velocity(obs: np.ndarray, num_links: int) -> np.ndarray:
     observation dim, but a function of the observation (angles and velocities, not x0, y0), so stored
     demonstrations give it too; from float32 observations it is good to about 1e-6.
     """
-    layout = SwimmerLayout(num_links)
-    phi = np.cumsum(obs[..., layout.angles], axis=-1)
-    vel = obs[..., layout.velocities]
+    phi, vel = headings(obs, num_links), obs[..., SwimmerLayout(num_links).velocities]
     omega = np.cumsum(vel[..., 2:], axis=-1)
     w = com_weights(num_links) * omega
     return vel[..., :2] + np.stack([-(w * np.sin(phi)).sum(-1), (w * np.cos(phi)).sum(-1)], axis=-1)
@@ -328,6 +338,7 @@ class BatchedSwimmerEnv(BatchedMujocoEnv):
     """
 
     single_env = "SwimmerEnv"
+    progress = "x_position"
 
     def __init__(self, num_envs: int = 64, num_links: int = 3, num_threads: int = 1,
                  render_mode: str | None = None, max_episode_steps: int = EPISODE_STEPS,
