@@ -59,3 +59,27 @@ def test_bench_cluster_times_one_and_two_workers(capsys):
     out = capsys.readouterr().out
     assert "LocalCluster, 2 workers" in out
     assert printed(out, "ratio 2 workers / 1 worker") == round(rates[2] / rates[1], 2)
+
+
+@pytest.mark.slow
+def test_bench_expert_scores_both_learners_on_the_same_episodes(capsys, monkeypatch):
+    """Both learners train for the steps asked and are scored by ``evaluate`` on the held-out episodes (monkeypatched
+    to 2 of them here); the median line names both."""
+    from xdimlib import bench
+    from xdimlib.learn import evaluate
+
+    scored = []
+    real = evaluate.evaluate
+
+    def two_episodes(policy, size, episodes=100, seed=evaluate.EVAL_SEED, family="reacher"):
+        scored.append((size, seed, family))
+        return real(policy, size, 2, seed, family)
+
+    monkeypatch.setattr(evaluate, "evaluate", two_episodes)
+    rows = bench.bench_expert_vs_sb3("swimmer", 3, steps=6400, seeds=(0,))
+    assert [r["learner"].split()[0] for r in rows] == ["xdimlib", "Stable-Baselines3"]
+    assert rows[0]["steps"] == 6400 and rows[1]["steps"] == 8192  # whole rollouts: ours of 3200, SB3's of 2048
+    assert scored[-2:] == [(3, evaluate.EVAL_SEED, "swimmer")] * 2 and all(r["episodes"] == 2 for r in rows)
+    bench.print_expert_vs_sb3(rows)
+    out = capsys.readouterr().out
+    assert f"median return: ours {rows[0]['ret']:.2f}, Stable-Baselines3 {rows[1]['ret']:.2f}" in out

@@ -1,4 +1,5 @@
 import dataclasses
+from types import SimpleNamespace
 
 import gymnasium as gym
 import mujoco
@@ -7,9 +8,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import xdimlib  # noqa: F401  (registers xdimlib/Swimmer-v0)
+from xdimlib.imitation.ail import AILConfig, AILTrainer
 from xdimlib.learn.evaluate import EVAL_SEED, evaluate, random_policy
 from xdimlib.learn.experts import SWIMMER_PPO, ExpertConfig, load_demos, load_expert, make_demos, train_expert
-from xdimlib.learn.ppo import Agent
+from xdimlib.learn.ppo import Agent, PPOConfig
 from xdimlib.pipeline.runs import expert_config, expert_dir, expert_fields
 from xdimlib.sim.swimmer import (
     EPISODE_STEPS,
@@ -23,6 +25,7 @@ from xdimlib.sim.swimmer import (
 )
 
 LINKS = range(3, 7)
+SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 VISUAL = ("name", "mat_", "tex_", "light_", "geom_matid")
 """MjModel arrays that only name things or set their looks (materials, textures, lights)."""
 
@@ -334,3 +337,59 @@ def test_swimmer_expert_trains_demonstrates_and_resumes_as_a_reacher_does(tmp_pa
     assert "family" not in expert_config(3, 0, "quick").to_dict()
     with pytest.raises(ValueError, match="joints must be an integer in 3..6, got 2"):
         expert_config(2, 0, "quick", "swimmer")
+
+
+# --- imitation between swimmers, through the reachers' trainer and methods, unchanged --------------------------
+
+
+def swimmer_demos(rng, links: int, episodes: int = 2, steps: int = 50) -> SimpleNamespace:
+    obs = rng.normal(size=(episodes, steps, SwimmerLayout(links).dim)).astype(np.float32)
+    return SimpleNamespace(obs=obs, next_obs=obs.copy(), actions=rng.uniform(-1, 1, (episodes, steps, links - 1)))
+
+
+def test_state_shaping_inserts_a_straight_resting_hinge_into_the_swimmers_layout(rng):
+    """4 → 3 links with on-manifold shaping: TA's 8 dims become SE's 10, hinge 3 (the last) straight and at rest."""
+    config = AILConfig(method="gail+shaping", family="swimmer", expert_joints=4, agent_joints=3, insert_slot=3,
+                       insert_value="on-manifold", steps=800, ppo=SMALL_PPO)
+    trainer = AILTrainer(config, {4: swimmer_demos(rng, 4)})
+    ta = trainer.ta.collect()
+    s = trainer.disc.extractor.prepare(ta.obs, "ta", ta.episode).numpy()
+    L, M = SwimmerLayout(4), SwimmerLayout(3)
+    assert ta.obs.shape[-1] == 8 and s.shape[-1] == 10
+    np.testing.assert_array_equal(s[..., L.joint(3)], 0.0)
+    np.testing.assert_array_equal(s[..., L.common], ta.obs[..., M.common])
+    np.testing.assert_array_equal(s[..., L.joint_dims[[0, 1, 3, 4]]], ta.obs[..., M.joint_dims])
+
+
+def test_a_larger_swimmer_read_at_its_base_is_the_smaller_ones_layout(rng):
+    """``base_joints``: a 6-link state read as a 4-link swimmer keeps the front and hinges 1–3, in its order."""
+    obs = rng.normal(size=(5, SwimmerLayout(6).dim))
+    base = obs[:, SwimmerLayout(6).base_joints(4)]
+    names = np.array(SwimmerLayout(6).names)[SwimmerLayout(6).base_joints(4)]
+    assert base.shape == (5, SwimmerLayout(4).dim) and list(names) == SwimmerLayout(4).names
+
+
+def test_the_several_experts_gate_reads_the_other_swimmers():
+    config = AILConfig(method="gail+experts-stepwise-gate", family="swimmer", expert_joints=4, agent_joints=3,
+                       negatives="sa+ta", insert_value="on-manifold")
+    assert config.source_joints == (4, 6, 5)  # SE's, then the largest as its second expert, then the rest
+    with pytest.raises(ValueError, match="expert_joints must be an integer in 3..6, got 2"):
+        AILConfig(method="gail+shaping", family="swimmer", expert_joints=2, agent_joints=2).validate()
+    with pytest.raises(ValueError, match="family must be one of reacher, swimmer, got 'ant'"):
+        AILConfig(family="ant").validate()
+
+
+@pytest.mark.slow
+def test_a_swimmer_imitation_run_is_scored_by_the_swimmers_outcome(rng, tmp_path):
+    """A run of the pipeline's kind end to end on synthetic demonstrations: TA's curve points and final score are
+    the swimmer's (its return and the centre of mass's forward distance), and its checkpoint holds TA's policy."""
+    config = AILConfig(method="gail+common", family="swimmer", expert_joints=5, agent_joints=3, negatives="ta",
+                       steps=1600, curve_points=2, curve_episodes=1, ppo=SMALL_PPO)
+    trainer = AILTrainer(config, {5: swimmer_demos(rng, 5)})
+    assert trainer.eval_columns == ("ta_eval_return", "ta_eval_forward_distance")
+    row = trainer.iterate()
+    assert "ta_final_x_position" in row and "ta_final_distance" not in row
+    assert set(trainer.evaluate()) == set(trainer.eval_columns)
+    final, artefacts = trainer.finish(tmp_path)
+    assert {"ta_ret", "ta_forward_distance", "ta_ret_forward", "sa_ret"} <= set(final) and np.isnan(final["sa_ret"])
+    assert artefacts == ["final.pt"] and (tmp_path / "final.pt").exists()

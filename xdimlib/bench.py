@@ -129,6 +129,67 @@ def sb3_rate(num_joints: int, steps: int) -> Callable[[], int]:
     return run
 
 
+def bench_expert_vs_sb3(family: str = "swimmer", size: int = 3, steps: int = 1_000_000,
+                        seeds: tuple[int, ...] = (0,)) -> list[dict[str, float | int | str]]:
+    """Our expert trainer beside Stable-Baselines3's PPO on one body, at the same env steps, both scored on our
+    held-out evaluation episodes (deterministic policies, ``evaluate``): one row per learner and seed.
+
+    Ours: ``runs.expert_config``'s settings for the family, trained into a temporary folder (never the cache).
+    Stable-Baselines3: RL Zoo's tuned PPO for Swimmer (γ = 0.9999, observations normalised by ``VecNormalize``,
+    rewards not; SB3's other defaults: one env, 2048-step rollouts, 10 epochs of 64-sample minibatches, λ = 0.95),
+    without the Zoo's ``TimeFeatureWrapper`` (of sb3-contrib): the observation stays the env's for both. One torch
+    thread for both."""
+    import dataclasses
+    import tempfile
+
+    import torch
+    from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .learn.evaluate import evaluate
+    from .learn.experts import load_expert, train_expert
+    from .learn.ppo import policy_fn
+    from .pipeline.runs import expert_config
+
+    task = FAMILIES[family]
+    torch.set_num_threads(1)
+    rows: list[dict[str, float | int | str]] = []
+    for seed in seeds:
+        config = dataclasses.replace(expert_config(size, seed, "default", family), total_steps=steps)
+        with tempfile.TemporaryDirectory() as folder:
+            t0 = time.perf_counter()
+            final = train_expert(config, folder, progress=False)
+            wall = time.perf_counter() - t0
+            best = load_expert(folder)
+        ours = evaluate(policy_fn(best), size, family=family)
+        rows.append({"learner": "xdimlib PPO (expert settings)", "seed": seed, "steps": final["env_steps"],
+                     "wall_s": wall, **ours.to_dict()})
+        envs = VecNormalize(make_vec_env(task.env_id, n_envs=1, seed=seed, env_kwargs={task.size: size}),
+                            norm_obs=True, norm_reward=False)
+        model = SB3PPO("MlpPolicy", envs, gamma=0.9999, seed=seed, device="cpu")
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=steps)
+        wall = time.perf_counter() - t0
+        envs.training = False
+        theirs = evaluate(lambda obs: model.predict(envs.normalize_obs(obs), deterministic=True)[0], size,
+                          family=family)
+        rows.append({"learner": "Stable-Baselines3 PPO (RL Zoo's Swimmer settings)", "seed": seed,
+                     "steps": int(model.num_timesteps), "wall_s": wall, **theirs.to_dict()})
+    return rows
+
+
+def print_expert_vs_sb3(rows: list[dict[str, float | int | str]]) -> None:
+    outcome = "forward_distance" if "forward_distance" in rows[0] else "final_distance"
+    for row in rows:
+        print(f"{row['learner']:<50} seed {row['seed']}: return {row['ret']:8.2f} ± {row['ret_std']:.2f}, "
+              f"{outcome.replace('_', ' ')} {row[outcome]:.3f}, {row['steps']:,} env steps in {row['wall_s']:.0f} s")
+    ours = [r["ret"] for r in rows if str(r["learner"]).startswith("xdimlib")]
+    theirs = [r["ret"] for r in rows if not str(r["learner"]).startswith("xdimlib")]
+    print(f"median return: ours {statistics.median(ours):.2f}, Stable-Baselines3 {statistics.median(theirs):.2f} "
+          f"(target: ours ≥ Stable-Baselines3's)")
+
+
 def bench_ppo(num_joints: int = 2, steps: int = 320_000, repeats: int = 3, vs_sb3: bool = False) -> dict[str, float]:
     """End-to-end PPO training env-steps/s (collection + updates) of the imitation learners' and the experts'
     PPO settings, beside the raw simulator (and, with ``vs_sb3``, Stable-Baselines3's PPO), in one run."""

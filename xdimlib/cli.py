@@ -74,6 +74,17 @@ def _bench_ppo(args: argparse.Namespace) -> None:
     print_ppo(bench_ppo(args.joints, args.steps, args.repeats, vs_sb3=args.vs == "sb3"))
 
 
+def _bench_expert(args: argparse.Namespace) -> None:
+    import importlib.util
+    if importlib.util.find_spec("stable_baselines3") is None:
+        raise options.OptionError("xdim bench expert needs Stable-Baselines3: .venv/bin/pip install stable-baselines3")
+    from .bench import bench_expert_vs_sb3, print_expert_vs_sb3
+    seeds = tuple(range(args.seed, args.seed + args.seeds))
+    print(f"xdim bench expert: a {args.links}-link swimmer, {args.steps:,} env steps, seeds "
+          f"{', '.join(map(str, seeds))}: our expert trainer beside Stable-Baselines3's PPO, one after the other")
+    print_expert_vs_sb3(bench_expert_vs_sb3("swimmer", args.links, args.steps, seeds))
+
+
 def _bench_cluster(args: argparse.Namespace) -> None:
     from .bench import bench_cluster, print_cluster
     print(f"xdim bench cluster: {args.tasks} runs of {args.steps:,} env steps (gail+common, TA negatives, synthetic "
@@ -90,10 +101,21 @@ def _bench_ail(args: argparse.Namespace) -> None:
 def _expert_config(args: argparse.Namespace, learner: str = "expert"):
     from .learn.experts import LEARNERS
     from .pipeline.runs import expert_config
-    config = expert_config(args.joints, args.seed, args.budget)
-    config = dataclasses.replace(config, ppo=LEARNERS[learner])
+    family, size = ("reacher", args.joints) if args.links is None else ("swimmer", args.links)
+    if learner != "expert" and family != "reacher":
+        raise options.OptionError("--learner imitation is the reachers' reference (their imitation learner); "
+                                  "a swimmer trains with --learner expert")
+    config = expert_config(size, args.seed, args.budget, family)
+    config = config if learner == "expert" else dataclasses.replace(config, ppo=LEARNERS[learner])
     return config if args.steps is None else dataclasses.replace(
         config, total_steps=max(args.steps, config.ppo.batch_size))
+
+
+def _outcome(final: dict) -> str:
+    """An expert's outcome beside its return: the reacher's final distance and success, the swimmer's distance."""
+    if "eval_forward_distance" in final:
+        return f"centre of mass {final['eval_forward_distance']:.2f} forward"
+    return f"final distance {final['eval_final_distance']:.3f}, success {final['eval_success_rate']:.0%}"
 
 
 def _train_expert(args: argparse.Namespace) -> None:
@@ -109,9 +131,8 @@ def _train_expert(args: argparse.Namespace) -> None:
               "for what it reaches without imitating, never an expert imitation runs read")
     directory, final = get_expert(config, args.results, wait=args.wait)
     print(f"expert: {directory}" + (" (reused from the cache)" if reused else ""))
-    print(f"  100-episode return {final['eval_ret']:.2f} (final distance {final['eval_final_distance']:.3f}, "
-          f"success {final['eval_success_rate']:.0%}), best at step {final['best_step']:,} of {final['steps']:,}, "
-          f"{final['wall_time_s']:.0f} s")
+    print(f"  100-episode return {final['eval_ret']:.2f} ({_outcome(final)}), best at step {final['best_step']:,} "
+          f"of {final['steps']:,}, {final['wall_time_s']:.0f} s")
     if args.learner != "expert":  # scored as an imitation run is, against the budget's expert of the body
         from .pipeline.runs import reference_scores, safe_ratio
         refs = reference_scores(args.joints, args.budget, args.results, wait=args.wait)
@@ -293,8 +314,9 @@ def _check_figures(args: argparse.Namespace) -> None:
 
 
 def _add_expert_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--joints", type=rule(options.joints, "--joints"), required=True,
-                   help="number of joints of the body (2..6)")
+    body = p.add_mutually_exclusive_group(required=True)
+    body.add_argument("--joints", type=rule(options.joints, "--joints"), help="a reacher of this many joints (2..6)")
+    body.add_argument("--links", type=rule(options.links, "--links"), help="a swimmer of this many links (3..6)")
     p.add_argument("--seed", type=rule(options.seed, "--seed"), default=0)
     _add_budget_arg(p, "budget preset that sets the training steps")
     p.add_argument("--steps", type=rule(options.steps, "--steps"), default=None,
@@ -348,6 +370,13 @@ def build_parser() -> argparse.ArgumentParser:
     ail.add_argument("--method", type=rule(parameters.method, "--method"), default="airl+shaping")
     _add_bench_args(ail, 192_000, 3)
     ail.set_defaults(func=_bench_ail)
+    expert = bench_sub.add_parser("expert", help="our swimmer expert trainer beside Stable-Baselines3's PPO at the "
+                                  "same steps, scored on the same held-out episodes")
+    expert.add_argument("--links", type=rule(options.links, "--links"), default=3, help="the swimmer's links (3..6)")
+    expert.add_argument("--steps", type=rule(options.steps, "--steps"), default=1_000_000)
+    expert.add_argument("--seed", type=rule(options.seed, "--seed"), default=0)
+    expert.add_argument("--seeds", type=rule(lambda v, n: options.positive_int(v, n, 100), "--seeds"), default=1)
+    expert.set_defaults(func=_bench_expert)
     cluster = bench_sub.add_parser("cluster", help="a sweep's env-steps/s on a Dask LocalCluster of 1 and of 2 workers")
     cluster.add_argument("--tasks", type=rule(lambda v, n: options.positive_int(v, n, 1000), "--tasks"), default=8)
     _add_bench_args(cluster, 32_000, 3)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sim.envs import check_num_joints
+from ..sim.swimmer import check_num_links
 
 MAX_SEED = 2**32 - 1
 """Seeds feed ``numpy.random.SeedSequence`` and torch: 0..2³² − 1."""
@@ -63,6 +64,14 @@ def steps(value: object, name: str = "steps") -> int:
 def joints(value: object, name: str = "joints") -> int:
     try:
         return check_num_joints(_as_int(value), name)  # type: ignore[arg-type]
+    except ValueError as err:
+        raise OptionError(str(err)) from None
+
+
+def links(value: object, name: str = "links") -> int:
+    """A swimmer's number of links (3..6)."""
+    try:
+        return check_num_links(_as_int(value), name)  # type: ignore[arg-type]
     except ValueError as err:
         raise OptionError(str(err)) from None
 

@@ -31,7 +31,7 @@ from ..core.seeds import IMITATION_STREAMS, streams, torch_seeded
 from ..core.storage import save_checkpoint
 from ..learn.evaluate import SELECT_SEED, evaluate
 from ..learn.ppo import PPO, PPOConfig, Rollout, policy_fn
-from ..sim.envs import EPISODE_STEPS, BatchedReacherEnv, StateLayout, check_num_joints
+from ..sim.families import get_family
 from ..sim.shaping import SlotSpec, ValueSpec, check_value, resolve_slots
 from .methods import ALIGNERS, EXTRACTORS, AgentName, Context, DiscConfig, Method, parse_method
 
@@ -39,10 +39,14 @@ NEGATIVES = ("sa", "ta", "sa+ta")
 """Whose transitions the discriminator learns as its negatives: SA's (the paper's scheme), TA's own (beyond
 the paper: D then scores the states TA reaches, not an extrapolation from SA's), or both."""
 
+OUTCOMES = {"reacher": "final_distance", "swimmer": "forward_distance"}
+"""Each task family's outcome beside the return (a field of its ``evaluate`` score): how close the reacher's
+fingertip ends to the target, how far the swimmer's centre of mass travels forward."""
+
 OTHER_DEMOS = ("paired", "own")
 """How other bodies' experts are demonstrated (``AILConfig.other_demos``)."""
 
-LATER_FIELDS = {"expert_seed": 0, "other_demos": "paired"}
+LATER_FIELDS = {"expert_seed": 0, "other_demos": "paired", "family": "reacher"}
 """AILConfig's fields added after runs were cached, with the defaults those runs had (``AILConfig.to_dict``)."""
 
 
@@ -61,9 +65,9 @@ class AILConfig:
     method: str = "airl+shaping"
     """Head + extractor [+ aligner], e.g. 'gail+shaping+mmd', 'airl+cca', 'airl+ae', 'gail+common'."""
     expert_joints: int = 3
-    """L: joints of the source expert and source agent."""
+    """L: the size of the source expert's and source agent's body (a reacher's joints, a swimmer's links)."""
     agent_joints: int = 2
-    """M ≤ L: joints of TA (M = L is same-dimension imitation)."""
+    """M ≤ L: the size of TA's body (M = L is same-dimension imitation)."""
     insert_slot: SlotSpec = 1
     """Where state shaping inserts v: a joint slot (1-based), a tuple of L − M slots, or 'random'."""
     insert_value: ValueSpec = 0.0
@@ -85,6 +89,8 @@ class AILConfig:
     """How the other bodies' experts a method reads are demonstrated: 'paired', on SE's demonstration targets (one
     demonstration seed: step t of episode e has the same target in every body's demonstrations); 'own', each body on
     targets of its own, so that no step of one body's demonstrations pairs with a step of another's."""
+    family: str = "reacher"
+    """The task family of every body (``sim.families``): the paper's reachers, or swimmers."""
     curve_points: int = 20
     """Evaluations of TA over the run (the learning curves)."""
     curve_episodes: int = 20
@@ -102,21 +108,23 @@ class AILConfig:
     def context(self) -> Context:
         """What the run tells its method's components."""
         return Context(self.expert_joints, self.agent_joints, self.insert_slot, self.insert_value, self.attention,
-                       self.seed, self.ppo.gamma, self.disc)
+                       self.seed, self.ppo.gamma, self.disc, self.family)
 
     @property
     def source_joints(self) -> tuple[int, ...]:
         """The bodies whose experts' demonstrations the run reads: SE's first, then any the extractor reads too."""
-        return self.components.extractor.source_joints(self.expert_joints, self.agent_joints)
+        return self.components.extractor.source_joints(self.expert_joints, self.agent_joints,
+                                                      get_family(self.family).sizes)
 
     def validate(self) -> None:
         """Fail before any training, naming the field."""
         method = parse_method(self.method)
-        L = check_num_joints(self.expert_joints, "expert_joints")
-        M = check_num_joints(self.agent_joints, "agent_joints")
+        family = get_family(self.family)
+        L = family.check_size(self.expert_joints, "expert_joints")
+        M = family.check_size(self.agent_joints, "agent_joints")
         if M > L:
             raise ValueError(f"agent_joints={M} must not exceed expert_joints={L}")
-        resolve_slots(self.insert_slot, L, M)
+        resolve_slots(self.insert_slot, L, M, family.layout_class())
         method.extractor.check(self.context, self.negatives, method.head, method.aligner)
         check_value(self.insert_value)
         if self.negatives not in NEGATIVES:
@@ -139,9 +147,9 @@ class AILConfig:
             raise ValueError(f"{method.extractor.name} needs time-aligned SA/TA pairs: ppo.num_envs must be ≥ 2")
         if not method.head.adversarial and self.negatives != "sa":
             raise ValueError(f"negatives means nothing for {self.method}: it has no discriminator (leave it 'sa')")
-        if not method.head.adversarial and self.ppo.num_steps != EPISODE_STEPS:
-            raise ValueError(f"{method.head.name} rewards whole episodes: ppo.num_steps must be {EPISODE_STEPS}, "
-                             f"got {self.ppo.num_steps}")
+        if not method.head.adversarial and self.ppo.num_steps != family.episode_steps:
+            raise ValueError(f"{method.head.name} rewards whole episodes: ppo.num_steps must be "
+                             f"{family.episode_steps}, got {self.ppo.num_steps}")
         self.ppo.validate()
 
     def to_dict(self) -> dict:
@@ -249,13 +257,17 @@ class AILTrainer:
     (``runloop.train``): ``steps`` is TA's env steps (the schedule's clock), ``env_steps`` all agents'.
     """
 
-    eval_columns = ("ta_eval_return", "ta_eval_final_distance")
+    eval_columns: tuple[str, ...]
+    """A learning-curve point's columns: TA's return and the task's outcome (``OUTCOMES``)."""
 
     def __init__(self, config: AILConfig, sources: Mapping[int, Demonstrations]):
         """``sources``: the demonstrations of SE (``config.expert_joints``) and of every other body's expert the method
         reads (``config.source_joints``), by joints."""
         config.validate()
         self.config = config
+        family = get_family(config.family)
+        self.outcome = OUTCOMES[family.name]
+        self.eval_columns = ("ta_eval_return", f"ta_eval_{self.outcome}")
         method = config.components
         L, M, K = config.expert_joints, config.agent_joints, config.ppo.num_envs
         wanted = config.source_joints
@@ -263,9 +275,9 @@ class AILTrainer:
             raise ValueError(f"{config.method} reads the demonstrations of the experts of {', '.join(map(str, wanted))} "
                              f"joints, given those of {', '.join(map(str, sorted(sources))) or 'none'}")
         for j, d in sources.items():
-            if d.obs.shape[-1] != StateLayout(j).dim:
-                raise ValueError(f"the {j}-joint expert's demos have states of width {d.obs.shape[-1]}, expected "
-                                 f"{StateLayout(j).dim}")
+            if d.obs.shape[-1] != family.make_layout(j).dim:
+                raise ValueError(f"the {j}-{family.unit[:-1]} expert's demos have states of width "
+                                 f"{d.obs.shape[-1]}, expected {family.make_layout(j).dim}")
             if d.next_obs.shape != d.obs.shape:
                 raise ValueError(f"the {j}-joint expert's demos have next states shaped {d.next_obs.shape}, its "
                                  f"states {d.obs.shape}")
@@ -276,15 +288,15 @@ class AILTrainer:
         self.use_log_pi = method.head.uses_log_pi and self.negatives == ("sa",)
         seeds = streams(config.seed, IMITATION_STREAMS)
         # one env stream for SA and TA: env k of both sees the same targets, so rollouts pair up in time
-        self.sa = PPO(BatchedReacherEnv(K, L), config.ppo, seeds["sa"], config.steps,
+        self.sa = PPO(family.make_batched(K, L), config.ppo, seeds["sa"], config.steps,
                       env_seed=seeds["envs"]) if needs_sa else None
-        self.ta = PPO(BatchedReacherEnv(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
+        self.ta = PPO(family.make_batched(K, M), config.ppo, seeds["ta"], config.steps, env_seed=seeds["envs"])
         se = sources[L]
         self.se_obs, self.se_next = _flat(se.obs).float(), _flat(se.next_obs).float()
         self.se_actions = _flat(se.actions).float()
         self.se_shape = se.obs.shape[:2]  # (episodes, steps)
         context = config.context
-        for j in method.extractor.positive_joints(L, M):  # other experts' transitions, in SE's layout, join SE's
+        for j in method.extractor.positive_joints(L, M, family.sizes):  # other experts' transitions, in SE's layout, join SE's
             self.se_obs = torch.cat([self.se_obs, _flat(context.in_expert_layout(sources[j].obs, j)).float()])
             self.se_next = torch.cat([self.se_next, _flat(context.in_expert_layout(sources[j].next_obs, j)).float()])
         with torch_seeded(seeds["discriminator"]):
@@ -380,7 +392,8 @@ class AILTrainer:
             stats.update(sa_return=sa.mean_episode_return(), sa_learned_reward=float(r_sa.mean()))
         self.iteration += 1
         stats.update(step=self.steps, ta_return=ta.mean_episode_return(),
-                     ta_final_distance=float(ta.progress[-1].mean()), ta_learned_reward=float(r_ta.mean()))
+                     **{f"ta_final_{self.ta.envs.progress}": float(ta.progress[-1].mean())},
+                     ta_learned_reward=float(r_ta.mean()))
         att = extractor.attention_weights()
         if att is not None:
             stats.update({f"att[{n}]": float(a) for n, a in zip(extractor.input_names(), att)})
@@ -388,15 +401,17 @@ class AILTrainer:
 
     def evaluate(self) -> dict[str, float]:
         """A learning-curve point: TA's deterministic policy on ``curve_episodes`` selection targets."""
-        score = evaluate(policy_fn(self.ta.agent), self.config.agent_joints, self.config.curve_episodes, SELECT_SEED)
-        return {"ta_eval_return": score.ret, "ta_eval_final_distance": score.final_distance}
+        c = self.config
+        score = evaluate(policy_fn(self.ta.agent), c.agent_joints, c.curve_episodes, SELECT_SEED, c.family)
+        return {"ta_eval_return": score.ret, f"ta_eval_{self.outcome}": getattr(score, self.outcome)}
 
     def finish(self, directory: Path) -> tuple[dict, list[str]]:
         """TA and SA scored on the held-out evaluation episodes (SA's NaN where no term trained it); the
         final state saved to ``final.pt``."""
-        ta = evaluate(policy_fn(self.ta.agent), self.config.agent_joints).to_dict()
-        sa = evaluate(policy_fn(self.sa.agent), self.config.expert_joints).to_dict() if self.sa else dict.fromkeys(
-            ta, float("nan"))
+        c = self.config
+        ta = evaluate(policy_fn(self.ta.agent), c.agent_joints, family=c.family).to_dict()
+        sa = evaluate(policy_fn(self.sa.agent), c.expert_joints, family=c.family).to_dict() if self.sa else (
+            dict.fromkeys(ta, float("nan")))
         save_checkpoint(directory / "final.pt", {"trainer": self.state_dict()})
         return {**{f"ta_{k}": v for k, v in ta.items()}, **{f"sa_{k}": v for k, v in sa.items()}}, ["final.pt"]
 

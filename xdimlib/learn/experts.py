@@ -63,8 +63,10 @@ SWIMMER_PPO = dataclasses.replace(EXPERT_PPO, gamma=0.9999)
 """The swimmers' experts: the reachers' with γ = 0.9999, the discount Stable-Baselines3's tuned PPO uses on
 Swimmer-v5 (a shorter horizon keeps PPO from learning the serpentine gait: RL Zoo's hyperparameters)."""
 
-EXPERT_PPOS = {"reacher": EXPERT_PPO, "swimmer": SWIMMER_PPO}
-"""Each task family's expert PPO (``ExpertConfig.ppo``'s default there)."""
+FAMILY_EXPERTS = {"reacher": {"ppo": EXPERT_PPO}, "swimmer": {"ppo": SWIMMER_PPO, "select_episodes": 10}}
+"""Each task family's ExpertConfig settings other than the reacher's defaults (``runs.expert_config`` applies
+them): the swimmers' PPO, and 10 selection episodes (a 1000-step episode is 20 of the reacher's; a policy's
+swimmer returns vary little between episodes)."""
 
 LATER_FIELDS = {"family": "reacher"}
 """ExpertConfig's fields added after experts were cached, with the defaults those runs had (``to_dict``)."""
@@ -92,8 +94,8 @@ class ExpertConfig:
     select_episodes: int = 50
     """Episodes of each selection evaluation (deterministic policy)."""
     family: str = "reacher"
-    """The task family (``sim.families.FAMILIES``); a family other than the reacher takes its PPO from
-    ``EXPERT_PPOS`` (``expert_config`` does)."""
+    """The task family (``sim.families.FAMILIES``); a family other than the reacher takes its PPO and selection
+    episodes from ``FAMILY_EXPERTS`` (``runs.expert_config`` does)."""
     checkpoint_every: int = 250_000
     """At most this many steps between resumable checkpoints; there is one every fifth of the run at least, so a
     resumed run loses at most a fifth of it (saving one takes no random draws: the result is the same)."""

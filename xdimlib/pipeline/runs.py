@@ -16,12 +16,12 @@ import pandas as pd
 
 from ..core.budgets import Budget, get_budget, results_dir
 from ..core.storage import CorruptFileError, load_checkpoint, read_json, read_metrics
-from ..imitation.ail import AILConfig, AILTrainer, Discriminator
+from ..imitation.ail import OUTCOMES, AILConfig, AILTrainer, Discriminator
 from ..learn.evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
 from ..learn.experts import (
     DEMO_EPISODES,
     DEMO_SEED,
-    EXPERT_PPOS,
+    FAMILY_EXPERTS,
     Demos,
     ExpertConfig,
     load_demos,
@@ -31,7 +31,6 @@ from ..learn.experts import (
 )
 from ..learn.ppo import Agent, PPOConfig
 from ..learn.runloop import Schedule, train
-from ..sim.envs import EPISODE_STEPS, StateLayout, check_num_joints
 from ..sim.families import get_family
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
@@ -58,6 +57,16 @@ IMITATION_FIELDS: Fields = {"method": str, "expert_joints": int, "agent_joints":
                             "ta_success_rate": NUMBER, "sa_ret": NUMBER, "ratio_random": NUMBER,
                             "ratio_zero": NUMBER, "ref_expert": NUMBER, "ref_random": NUMBER, "ref_zero": NUMBER,
                             "demos_sha256": str}
+"""A reacher imitation run's final.json."""
+SWIMMER_IMITATION_FIELDS: Fields = {**{k: v for k, v in IMITATION_FIELDS.items() if k not in ("ta_final_distance",
+                                                                                           "ta_success_rate")},
+                                    "family": str, "ta_forward_distance": NUMBER}
+"""A swimmer imitation run's final.json."""
+
+
+def imitation_fields(family: str) -> Fields:
+    """The fields of a ``family`` imitation run's final.json."""
+    return {"reacher": IMITATION_FIELDS, "swimmer": SWIMMER_IMITATION_FIELDS}[get_family(family).name]
 
 
 # --- experts and demonstrations ---------------------------------------------------------------------
@@ -67,7 +76,7 @@ def expert_config(joints: int, seed: int = 0, budget: str | Budget = "default",
                   family: str = "reacher") -> ExpertConfig:
     """The budget's expert of the body of size ``joints`` (a reacher's joints, a swimmer's links) in ``family``."""
     joints = get_family(family).check_size(joints, "joints")  # also turns numpy integers into int
-    return ExpertConfig(joints=joints, seed=int(seed), family=family, ppo=EXPERT_PPOS[family],
+    return ExpertConfig(joints=joints, seed=int(seed), family=family, **FAMILY_EXPERTS[family],
                         total_steps=get_budget(budget).expert_steps_for(family, joints))
 
 
@@ -115,14 +124,15 @@ def get_demos(config: ExpertConfig, results: str | Path | None = None, episodes:
 
 
 def reference_scores(joints: int, budget: str | Budget, results: str | Path | None = None, wait: bool = True,
-                     progress: bool = False, expert_seed: int = 0) -> dict[str, float]:
+                     progress: bool = False, expert_seed: int = 0, family: str = "reacher") -> dict[str, float]:
     """Expert (trained on this body with the true reward; draw ``expert_seed``), random and zero-action returns on
-    the evaluation targets."""
-    _, final = get_expert(expert_config(joints, expert_seed, budget), results, progress=progress, wait=wait)
-    base = baselines(joints)
+    the evaluation episodes, and each one's outcome (``ail.OUTCOMES``: the reacher's final distance, the swimmer's
+    forward distance)."""
+    _, final = get_expert(expert_config(joints, expert_seed, budget, family), results, progress=progress, wait=wait)
+    base, outcome = baselines(joints, family=family), OUTCOMES[family]
     return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
-            "expert_final_distance": final["eval_final_distance"], "random_final_distance": base["random"].final_distance,
-            "zero_final_distance": base["zero"].final_distance}
+            f"expert_{outcome}": final[f"eval_{outcome}"], f"random_{outcome}": getattr(base["random"], outcome),
+            f"zero_{outcome}": getattr(base["zero"], outcome)}
 
 
 # --- imitation runs -------------------------------------------------------------------------------------
@@ -150,22 +160,22 @@ def sources(config: AILConfig, budget: str | Budget) -> dict[int, tuple[ExpertCo
     """The demonstrations a run reads, by body (SE's first): the expert of draw ``config.expert_seed`` and the
     demonstration seed, DEMO_SEED for SE and, unless ``config.other_demos`` is 'own', for every other body too."""
     own = config.other_demos == "own"
-    return {j: (expert_config(j, config.expert_seed, budget),
+    return {j: (expert_config(j, config.expert_seed, budget, config.family),
                 DEMO_SEED + j * OWN_DEMOS_STRIDE if own and j != config.expert_joints else DEMO_SEED)
             for j in config.source_joints}
 
 
 def reference_expert(config: AILConfig, budget: str | Budget) -> ExpertConfig:
     """The expert of TA's body whose return eq. (15) scores TA against."""
-    return expert_config(config.agent_joints, config.expert_seed, budget)
+    return expert_config(config.agent_joints, config.expert_seed, budget, config.family)
 
 
 def source_keys(config: AILConfig) -> dict[str, int]:
     """The experts whose demonstrations a run reads: final.json's sha256 key of each → its joints."""
-    extractor, L = config.components.extractor, config.expert_joints
-    second = extractor.second_joints(L)
+    extractor, L, sizes = config.components.extractor, config.expert_joints, get_family(config.family).sizes
+    second = extractor.second_joints(L, sizes)
     return {"demos_sha256": L, **({"second_demos_sha256": second} if second else {}),
-            **{f"other_demos_sha256_j{j}": j for j in extractor.other_joints(L, config.agent_joints)}}
+            **{f"other_demos_sha256_j{j}": j for j in extractor.other_joints(L, config.agent_joints, sizes)}}
 
 
 def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Path | None = None,
@@ -173,7 +183,7 @@ def imitation_inputs(config: AILConfig, budget: str | Budget, results: str | Pat
     """Get (training where missing) the source experts' demonstrations and the references of TA's body."""
     demos = {j: load_demos(get_demos(expert, results, progress=progress, wait=wait, seed=seed))
              for j, (expert, seed) in sources(config, budget).items()}
-    refs = reference_scores(config.agent_joints, budget, results, wait, progress, config.expert_seed)
+    refs = reference_scores(config.agent_joints, budget, results, wait, progress, config.expert_seed, config.family)
     return ImitationInputs(get_budget(budget), demos, refs)
 
 
@@ -187,8 +197,8 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     """The full identity of an imitation run: its config, its method's constants (where it has any), the experts
     its inputs come from, the evaluation."""
     settings = config.components.settings()
-    extractor, L = config.components.extractor, config.expert_joints
-    second, others = extractor.second_joints(L), extractor.other_joints(L, config.agent_joints)
+    extractor, L, sizes = config.components.extractor, config.expert_joints, get_family(config.family).sizes
+    second, others = extractor.second_joints(L, sizes), extractor.other_joints(L, config.agent_joints, sizes)
     read = sources(config, budget)
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
             "demos": _demos_spec(read[L]), **({"second_demos": _demos_spec(read[second])} if second else {}),
@@ -197,7 +207,9 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
 
 
 def imitation_dir(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> Path:
-    name = f"{config.method}-j{config.expert_joints}to{config.agent_joints}-s{config.seed}"
+    bodies = (f"j{config.expert_joints}to{config.agent_joints}" if config.family == "reacher"
+              else f"{config.family}-l{config.expert_joints}to{config.agent_joints}")
+    name = f"{config.method}-{bodies}-s{config.seed}"
     return run_dir(results_dir(results), "imitation", name, imitation_spec(config, budget))
 
 
@@ -236,8 +248,8 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
     def finish(trainer: AILTrainer, directory: Path) -> tuple[dict, list[str]]:
         scores, artefacts = trainer.finish(directory)
         c = config.to_dict()
-        return ({**{k: c[k] for k in ("method", "expert_joints", "agent_joints", "insert_slot", "insert_value",
-                                      "attention", "action_prior", "negatives", "seed")},
+        return ({**{k: c[k] for k in ("method", "family", "expert_joints", "agent_joints", "insert_slot",
+                                      "insert_value", "attention", "action_prior", "negatives", "seed") if k in c},
                  "budget": inputs.budget.name, **scores,
                  "ratio_random": safe_ratio(scores["ta_ret"], refs["expert"], refs["random"], warn_undefined_ratio),
                  "ratio_zero": safe_ratio(scores["ta_ret"], refs["expert"], refs["zero"], warn_undefined_ratio),
@@ -250,7 +262,7 @@ def run_imitation(config: AILConfig, inputs: ImitationInputs, results: str | Pat
         return train(trainer, directory, schedule, lambda d: finish(trainer, d),
                      f"{config.method} {config.expert_joints}→{config.agent_joints} s{config.seed}", progress)
 
-    final, _ = cached_run(directory, imitation_spec(config, inputs.budget), run, IMITATION_FIELDS,
+    final, _ = cached_run(directory, imitation_spec(config, inputs.budget), run, imitation_fields(config.family),
                           _demos_match(shas), wait, resume)
     return final
 
@@ -267,7 +279,7 @@ def finished_imitation(config: AILConfig, budget: str | Budget, results: str | P
                 for key, j in source_keys(config).items()}
     except (FileNotFoundError, CorruptFileError, KeyError, TypeError):
         return None
-    return verified(imitation_dir(config, budget, results), IMITATION_FIELDS, _demos_match(shas))
+    return verified(imitation_dir(config, budget, results), imitation_fields(config.family), _demos_match(shas))
 
 
 def _finished_or_raise(config: AILConfig, budget: str, results: str | Path | None) -> dict:
@@ -281,7 +293,7 @@ def expert_env_steps(expert: ExpertConfig, results: str | Path | None = None) ->
     """The env steps of a body's expert as a run reads it: its training (from its final.json) and its
     demonstrations (``DEMO_EPISODES`` episodes)."""
     final = read_json(expert_dir(expert, results) / "final.json")
-    return int(final["env_steps"]) + DEMO_EPISODES * EPISODE_STEPS
+    return int(final["env_steps"]) + DEMO_EPISODES * get_family(expert.family).episode_steps
 
 
 def load_results(configs: list[AILConfig], budget: str, results: str | Path | None = None) -> pd.DataFrame:
@@ -336,7 +348,8 @@ def verified_folder(folder: Path) -> dict:
     """A finished run folder's final.json, checked as the cache checks it (every field, every artefact's sha256,
     config.json), so that what is read from it is the run its key names; CorruptFileError otherwise."""
     final = read_json(folder / "final.json")
-    fields = expert_fields(final.get("family", "reacher")) if (folder / "best.pt").exists() else IMITATION_FIELDS
+    family = final.get("family", "reacher")
+    fields = expert_fields(family) if (folder / "best.pt").exists() else imitation_fields(family)
     return check_final(folder, final, fields)
 
 
@@ -344,8 +357,8 @@ def _imitation_policy(run: Path) -> tuple[Agent, dict]:
     """TA's final policy of a finished imitation run folder, and the run's config (config.json's ``ail``)."""
     verified_folder(run)
     config = read_json(run / "config.json")["ail"]
-    joints = int(config["agent_joints"])
-    agent = Agent(StateLayout(joints).dim, joints, PPOConfig(**config["ppo"]).hidden)
+    layout = get_family(config.get("family", "reacher")).make_layout(int(config["agent_joints"]))
+    agent = Agent(layout.dim, layout.num_joints, PPOConfig(**config["ppo"]).hidden)
     try:
         agent.load_state_dict(load_checkpoint(run / "final.pt")["trainer"]["ta"]["agent"])
     except (KeyError, RuntimeError) as err:
@@ -395,7 +408,8 @@ def source_expert_dir(run: str | Path) -> Path:
     """The folder of the expert whose demonstrations a finished imitation run imitated (in the same results folder)."""
     run = Path(run)
     config, budget = read_json(run / "config.json")["ail"], read_json(run / "final.json")["budget"]
-    return expert_dir(expert_config(config["expert_joints"], config.get("expert_seed", 0), budget), run.parent.parent)
+    return expert_dir(expert_config(config["expert_joints"], config.get("expert_seed", 0), budget,
+                                    config.get("family", "reacher")), run.parent.parent)
 
 
 def catalogue(results: str | Path | None = None) -> pd.DataFrame:
@@ -407,9 +421,11 @@ def catalogue(results: str | Path | None = None) -> pd.DataFrame:
         for folder in sorted(p for p in (results / kind).glob("*") if p.is_dir()) if (results / kind).exists() else []:
             spec = read_json(folder / "config.json") if (folder / "config.json").exists() else {}
             config = spec.get("expert") or spec.get("ail") or {}
-            fields = expert_fields(config.get("family", "reacher")) if kind == "experts" else IMITATION_FIELDS
+            family = config.get("family", "reacher")
+            fields = expert_fields(family) if kind == "experts" else imitation_fields(family)
             row = {"kind": kind, "folder": folder.name, "method": config.get("method", "PPO (true reward)"),
-                   "bodies": (f"{config['expert_joints']} → {config['agent_joints']}" if "agent_joints" in config
+                   "bodies": (("" if "family" not in config else f"{config['family']} ")
+                              + f"{config['expert_joints']} → {config['agent_joints']}" if "agent_joints" in config
                               else f"{config['family']} {config['joints']}" if "family" in config
                               else str(config.get("joints", "?"))),
                    "steps": config.get("steps", config.get("total_steps")), "seed": config.get("seed"),

@@ -32,6 +32,8 @@ class TaskFamily:
     """The layout's class name: which observation dims belong to which joint, and which are common."""
     size: str
     """The keyword of a body's size: 'num_joints' or 'num_links'."""
+    sizes: range
+    """Every body's size, smallest first (``check_size`` accepts these)."""
     unit: str
     """What the size counts, in words ('joints', 'links')."""
     episode_steps: int
@@ -46,9 +48,13 @@ class TaskFamily:
         """A body's size, checked against the family's range (an int, or one clear ValueError naming ``name``)."""
         return self._get(self.layout).check_size(value, name or self.unit)
 
+    def layout_class(self) -> Any:
+        """The layout class (``shaping.LayoutOf``: a body's size → its ``shaping.Layout``)."""
+        return self._get(self.layout)
+
     def make_layout(self, size: int) -> Any:
         """The layout of the body of ``size`` (``shaping.Layout``)."""
-        return self._get(self.layout)(size)
+        return self.layout_class()(size)
 
     def make_batched(self, num_envs: int, size: int, **kwargs: Any) -> Any:
         """``num_envs`` bodies of ``size`` stepped together (a ``base.BatchedMujocoEnv``)."""
@@ -64,9 +70,9 @@ class TaskFamily:
 
 FAMILIES = {
     "reacher": TaskFamily("reacher", "xdimlib/Reacher-v0", "envs", "ReacherEnv", "BatchedReacherEnv", "StateLayout",
-                          "num_joints", "joints", 50, "Reacher-v5"),
+                          "num_joints", range(2, 7), "joints", 50, "Reacher-v5"),
     "swimmer": TaskFamily("swimmer", "xdimlib/Swimmer-v0", "swimmer", "SwimmerEnv", "BatchedSwimmerEnv",
-                          "SwimmerLayout", "num_links", "links", 1000, "Swimmer-v5"),
+                          "SwimmerLayout", "num_links", range(3, 7), "links", 1000, "Swimmer-v5"),
 }
 """Every task family, by name (the reacher first: the paper's, and every config's default)."""
 

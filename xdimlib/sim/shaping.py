@@ -221,10 +221,10 @@ class StateShaper:
 
 
 def in_layout(obs: np.ndarray, joints: int, expert_joints: int, insert_slot: SlotSpec = 1,
-              insert_value: ValueSpec = "on-manifold") -> np.ndarray:
+              insert_value: ValueSpec = "on-manifold", layout: LayoutOf = StateLayout) -> np.ndarray:
     """A ``joints``-joint arm's states (..., 3J + 6) in the L-joint layout (``expert_joints``): shaped as TA's are
     (eq. (8), (14); ``insert_slot`` and ``insert_value``) where it has fewer joints, at its base
     (``StateLayout.base_joints``: its last joints dropped) where it has more."""
     if joints < expert_joints:
-        return StateShaper(expert_joints, joints, insert_slot, insert_value)(obs)
-    return obs[..., StateLayout(joints).base_joints(expert_joints)]
+        return StateShaper(expert_joints, joints, insert_slot, insert_value, layout=layout)(obs)
+    return obs[..., layout(joints).base_joints(expert_joints)]

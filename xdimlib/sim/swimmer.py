@@ -136,6 +136,14 @@ class SwimmerLayout:
     def common(self) -> np.ndarray:
         return np.array([self.angles[0], *self.velocities[:3]])
 
+    def base_joints(self, m: int) -> np.ndarray:
+        """Indices that give this state the m-link layout of its first m links: the front's orientation and the first
+        m − 1 hinge angles, then the front's velocities and the first m − 1 hinge velocities (the state as an m-link
+        swimmer would read it, its last links dropped)."""
+        if not 1 <= m <= self.num_links:
+            raise ValueError(f"m must be in 1..{self.num_links}, got {m!r}")
+        return np.concatenate([self.angles[:m], self.velocities[:m + 2]])
+
     @property
     def names(self) -> list[str]:
         """Every dim's name, in observation order, e.g. 'θ0', 'θ2', 'ẋ0', 'θ̇1'."""

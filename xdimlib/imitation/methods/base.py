@@ -16,13 +16,15 @@ import torch
 from torch import nn
 
 from ...learn.ppo import Rollout
-from ...sim.envs import StateLayout
-from ...sim.shaping import SlotSpec, ValueSpec, in_layout
+from ...sim.families import get_family
+from ...sim.shaping import Layout, LayoutOf, SlotSpec, ValueSpec, in_layout
 
 AgentName = Literal["se", "sa", "ta"]
 """The source expert's demonstrations, the source agent (L joints) and the paper's target agent (M ≤ L joints)."""
 Features = Callable[[torch.Tensor], torch.Tensor]
 """A batch of one agent's (prepared) states to their features."""
+REACHER_SIZES = get_family("reacher").sizes
+"""The reachers' bodies, 2 to 6 joints: the bodies an extractor that reads other experts picks from by default."""
 Sources = Mapping[int, np.ndarray]
 """Each body's expert's demonstration states (..., 3J + 6) by its joints J."""
 
@@ -53,8 +55,8 @@ class DiscConfig:
 
 @dataclasses.dataclass(frozen=True)
 class Context:
-    """What a run tells its method's components: the two bodies, how TA's states are shaped, the discriminator's
-    settings, the discount and the run's seed (``seeds.IMITATION_STREAMS``)."""
+    """What a run tells its method's components: the two bodies (their sizes in the task family ``family``), how TA's
+    states are shaped, the discriminator's settings, the discount and the run's seed (``seeds.IMITATION_STREAMS``)."""
 
     expert_joints: int
     agent_joints: int
@@ -64,19 +66,30 @@ class Context:
     seed: int
     gamma: float
     disc: DiscConfig
+    family: str = "reacher"
 
     @property
-    def expert_layout(self) -> StateLayout:
-        return StateLayout(self.expert_joints)
+    def sizes(self) -> range:
+        """Every body's size in the family."""
+        return get_family(self.family).sizes
 
     @property
-    def agent_layout(self) -> StateLayout:
-        return StateLayout(self.agent_joints)
+    def layout_of(self) -> LayoutOf:
+        """The family's layout class (a body's size → its ``shaping.Layout``)."""
+        return get_family(self.family).layout_class()
+
+    @property
+    def expert_layout(self) -> Layout:
+        return self.layout_of(self.expert_joints)
+
+    @property
+    def agent_layout(self) -> Layout:
+        return self.layout_of(self.agent_joints)
 
     def in_expert_layout(self, obs: np.ndarray, joints: int) -> np.ndarray:
         """A ``joints``-joint expert's states in SE's L-joint layout (``shaping.in_layout``): at its base where it has
         more joints, shaped by the run's ``insert_slot`` and ``insert_value`` where it has fewer."""
-        return in_layout(obs, joints, self.expert_joints, self.insert_slot, self.insert_value)
+        return in_layout(obs, joints, self.expert_joints, self.insert_slot, self.insert_value, self.layout_of)
 
 
 class Component(nn.Module):
@@ -134,27 +147,28 @@ class FeatureExtractor(Component):
         """Fail before any training where a setting means nothing to this extractor, naming it."""
 
     @classmethod
-    def second_joints(cls, expert_joints: int) -> int | None:
-        """The joints of the second source expert it reads beside an ``expert_joints``-joint SE, or None."""
+    def second_joints(cls, expert_joints: int, sizes: range = REACHER_SIZES) -> int | None:
+        """The size of the second source expert it reads beside SE of size ``expert_joints``, or None; ``sizes``:
+        the task family's bodies (``TaskFamily.sizes``)."""
         return None
 
     @classmethod
-    def other_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
-        """The joints of the other bodies' experts it reads beside SE and the second expert, fewest first."""
+    def other_joints(cls, expert_joints: int, agent_joints: int, sizes: range = REACHER_SIZES) -> tuple[int, ...]:
+        """The sizes of the other bodies' experts it reads beside SE and the second expert, smallest first."""
         return ()
 
     @classmethod
-    def source_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
+    def source_joints(cls, expert_joints: int, agent_joints: int, sizes: range = REACHER_SIZES) -> tuple[int, ...]:
         """Every body whose expert's demonstrations it reads: SE's, the second expert's, the others'."""
-        second = cls.second_joints(expert_joints)
-        return (expert_joints, *([second] if second else []), *cls.other_joints(expert_joints, agent_joints))
+        second = cls.second_joints(expert_joints, sizes)
+        return (expert_joints, *([second] if second else []), *cls.other_joints(expert_joints, agent_joints, sizes))
 
     @classmethod
-    def positive_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
+    def positive_joints(cls, expert_joints: int, agent_joints: int, sizes: range = REACHER_SIZES) -> tuple[int, ...]:
         """The other bodies whose experts' transitions join SE's as the discriminator's positives (none here)."""
         return ()
 
-    def layout(self, agent: AgentName) -> StateLayout:
+    def layout(self, agent: AgentName) -> Layout:
         """The state layout of an agent's body: L joints for SE and SA, M for TA."""
         return self.agent_layout if agent == "ta" else self.expert_layout
 

@@ -9,7 +9,6 @@ from torch import nn
 
 from ...core.seeds import IMITATION_STREAMS, streams
 from ...learn.ppo import Rollout
-from ...sim.envs import StateLayout
 from ...sim.shaping import Array, StateShaper
 from .base import AgentName, Context, FeatureExtractor, Normalizer, Sources, flat_states, mlp
 
@@ -55,7 +54,8 @@ class Shaping(SharedExtractor):
     def __init__(self, context: Context, sources: Sources):
         super().__init__(context, sources)
         self.shaper = StateShaper(context.expert_joints, context.agent_joints, context.insert_slot,
-                                  context.insert_value, streams(context.seed, IMITATION_STREAMS)["shaping"])
+                                  context.insert_value, streams(context.seed, IMITATION_STREAMS)["shaping"],
+                                  context.layout_of)
 
     def select(self, x: Array, agent: AgentName) -> Array:
         return x  # every dim of the L-joint layout
@@ -80,7 +80,7 @@ class Common(SharedExtractor):
         return x[..., self.layout(agent).common]
 
     def input_names(self) -> list[str]:
-        return list(StateLayout.COMMON)
+        return list(self.expert_layout.COMMON)
 
 
 def cca(x: np.ndarray, y: np.ndarray, k: int, reg: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

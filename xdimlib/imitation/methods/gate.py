@@ -23,8 +23,7 @@ from torch import nn
 
 from ...core.seeds import IMITATION_STREAMS, streams
 from ...learn.ppo import Rollout
-from ...sim.envs import MAX_JOINTS, MIN_JOINTS
-from .base import AgentName, Aligner, Context, Head, Sources, flat_states, grad_reverse, mlp
+from .base import REACHER_SIZES, AgentName, Aligner, Context, Head, Sources, flat_states, grad_reverse, mlp
 from .extractors import Shaping
 
 
@@ -125,7 +124,7 @@ class Gate(Shaping):
     def __init__(self, context: Context, sources: Sources):
         super().__init__(context, sources)
         spec, dim, hidden = self.spec, len(self.input_names()), context.disc.hidden
-        L, M = context.expert_joints, context.agent_joints
+        L, M, sizes = context.expert_joints, context.agent_joints, context.sizes
         self.gate = nn.Parameter(torch.full((dim,), spec.init))
         self.domain = PerDimClassifier(dim, hidden) if spec.test == "per-dim" else mlp(dim, hidden, 1)
         self.demo_states = self.norm(torch.as_tensor(flat_states(sources[L])).float())
@@ -137,9 +136,9 @@ class Gate(Shaping):
         self.movable = torch.ones(dim, dtype=torch.bool)
         if spec.compared == "se-expert":
             self.movable[self.shaper.inserted()] = False
-        second = self.second_joints(L)
+        second = self.second_joints(L, sizes)
         seen = {j: flat_states(context.in_expert_layout(sources[j], j))
-                for j in self.source_joints(L, M)[1:] if j in sources}
+                for j in self.source_joints(L, M, sizes)[1:] if j in sources}
         self.second_states = self.norm(torch.as_tensor(seen[second]).float()) if second in seen else None
         if spec.blur:
             self.register_buffer("agreement", torch.ones(dim))
@@ -158,10 +157,10 @@ class Gate(Shaping):
 
     @classmethod
     def check(cls, context: Context, negatives: str, head: type[Head], aligner: type[Aligner] | None) -> None:
-        s, L, slot = cls.spec, context.expert_joints, context.insert_slot
-        if s.second_expert is not None and L + 1 > MAX_JOINTS:
+        s, L, slot, sizes = cls.spec, context.expert_joints, context.insert_slot, context.sizes
+        if s.second_expert is not None and L + 1 > sizes[-1]:
             raise ValueError(f"{cls.name} reads the demonstrations of an expert of more joints than L: "
-                             f"expert_joints={L} must be at most {MAX_JOINTS - 1}")
+                             f"expert_joints={L} must be at most {sizes[-1] - 1}")
         if s.compared == "se-expert" and slot == "random":
             raise ValueError(f"{cls.name} shuts the dims its shaping inserts: insert_slot must name fixed slots, "
                              f"not 'random'")
@@ -178,25 +177,27 @@ class Gate(Shaping):
             if not isinstance(slot, (int, np.integer)):
                 raise ValueError(f"{cls.name} shapes every other body's expert of fewer joints as it shapes TA: "
                                  f"insert_slot must be one joint number, got {slot!r}")
-            fewest = min(cls.other_joints(L, context.agent_joints) + (L,))
-            if slot > fewest + 1:
+            fewest = min(cls.other_joints(L, context.agent_joints, sizes) + (L,))
+            room = context.layout_of(fewest).num_joints + 1  # a slot after its last joint at most
+            if slot > room:
                 raise ValueError(f"{cls.name} shapes the {fewest}-joint expert as it shapes TA: insert_slot={slot} "
-                                 f"leaves no room for its {L - fewest} missing joints (at most {fewest + 1})")
+                                 f"leaves no room for its {L - fewest} missing joints (at most {room})")
 
     @classmethod
-    def second_joints(cls, expert_joints: int) -> int | None:
-        return {None: None, "next": expert_joints + 1, "farthest": MAX_JOINTS}[cls.spec.second_expert]
+    def second_joints(cls, expert_joints: int, sizes: range = REACHER_SIZES) -> int | None:
+        return {None: None, "next": expert_joints + 1, "farthest": sizes[-1]}[cls.spec.second_expert]
 
     @classmethod
-    def other_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
+    def other_joints(cls, expert_joints: int, agent_joints: int, sizes: range = REACHER_SIZES) -> tuple[int, ...]:
         if not cls.spec.other_experts:
             return ()
-        taken = {expert_joints, agent_joints, cls.second_joints(expert_joints)}
-        return tuple(j for j in range(MIN_JOINTS, MAX_JOINTS + 1) if j not in taken)
+        taken = {expert_joints, agent_joints, cls.second_joints(expert_joints, sizes)}
+        return tuple(j for j in sizes if j not in taken)
 
     @classmethod
-    def positive_joints(cls, expert_joints: int, agent_joints: int) -> tuple[int, ...]:
-        return cls.source_joints(expert_joints, agent_joints)[1:] if cls.spec.positives == "experts" else ()
+    def positive_joints(cls, expert_joints: int, agent_joints: int, sizes: range = REACHER_SIZES) -> tuple[int, ...]:
+        return (cls.source_joints(expert_joints, agent_joints, sizes)[1:] if cls.spec.positives == "experts"
+                else ())
 
     # --- what D and the gates read ---
 
