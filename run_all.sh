@@ -5,6 +5,8 @@
 #                                           [--scheduler local|tcp://HOST:8786] (runs on a Dask cluster)
 #   ./run_all.sh --confirm [--quick]        the confirmatory protocol's notebooks (notebooks/confirm, docs/protocol.md)
 #                                           at its budget, or as a quick smoke test; the same options
+#   ./run_all.sh --swimmer [--quick]        the second task family's notebooks (notebooks/swimmer): imitation between
+#                                           N-link swimmers at the default budget, or as a quick smoke test
 #   ./run_all.sh --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]
 #                                           JupyterLab on notebooks/ with the project kernel, on 127.0.0.1:8888
 #                                           unless told otherwise (--allow-root only as root; the URL printed)
@@ -147,7 +149,7 @@ lab_defaults() {
 # start signs it again. The arguments are the notary's settings, the same as the server's.
 trust_notebooks() {
   local nb found=()
-  for nb in {notebooks,figures/notebooks,figures/quick/notebooks}{,/confirm}/*.ipynb; do
+  for nb in {notebooks,figures/notebooks,figures/quick/notebooks}{,/confirm,/swimmer}/*.ipynb; do
     if [[ -f $nb ]]; then found+=("$nb"); fi
   done
   [[ ${#found[@]} -gt 0 ]] || return 0
@@ -190,7 +192,8 @@ run_lab() {
 case ${1:-} in
   --test) shift; run_tests "$@" ;;
   --quick|--default|--paper) b=${1#--}; shift; run_pipeline "$b" "" "$@" ;;
-  --confirm) shift; b=default; if [[ ${1:-} == --quick ]]; then b=quick; shift; fi; run_pipeline "$b" confirm "$@" ;;
+  --confirm|--swimmer) set=${1#--}; shift; b=default; if [[ ${1:-} == --quick ]]; then b=quick; shift; fi
+    run_pipeline "$b" "$set" "$@" ;;
   --lab) shift; run_lab "$@" ;;
-  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--seeds N] [--only NAME] [--scheduler local|ADDRESS] | --confirm [--quick] [the same options] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
+  *) die "usage: ./run_all.sh --test [pytest args] | --quick|--default|--paper [--jobs N] [--seeds N] [--only NAME] [--scheduler local|ADDRESS] | --confirm|--swimmer [--quick] [the same options] | --lab [--port N] [--ip ADDR] [--notebook-dir DIR] [-- JUPYTER_ARGS]" ;;
 esac

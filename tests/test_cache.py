@@ -25,7 +25,8 @@ from xdimlib.pipeline.cache import RunLockedError, run_lock
 
 SMALL_PPO = PPOConfig(num_envs=8, minibatch_size=400, update_epochs=1)
 CONFIG = AILConfig(method="gail+shaping", steps=800, ppo=SMALL_PPO, curve_episodes=4)
-ALTERNATIVES = {"method": "gail+common", "negatives": "ta", "insert_value": "random", "other_demos": "own"}
+ALTERNATIVES = {"method": "gail+common", "negatives": "ta", "insert_value": "random", "other_demos": "own",
+                "family": "swimmer"}
 
 
 def variants(obj) -> dict[str, object]:
@@ -49,21 +50,22 @@ def variants(obj) -> dict[str, object]:
 
 
 def test_the_key_changes_with_every_setting_that_changes_a_result(monkeypatch):
-    base = runs.imitation_dir(CONFIG, "default", "r")
-    changed = {name: runs.imitation_dir(c, "default", "r") for name, c in variants(CONFIG).items()}
+    keyed = dataclasses.replace(CONFIG, expert_joints=4, agent_joints=3)  # bodies that both task families have
+    base = runs.imitation_dir(keyed, "default", "r")
+    changed = {name: runs.imitation_dir(c, "default", "r") for name, c in variants(keyed).items()}
     assert len(changed) > 30 and all(d != base for d in changed.values()), [n for n, d in changed.items() if d == base]
     assert len(set(changed.values())) == len(changed)
     # the experts behind the inputs, the evaluation and the results schema
-    assert runs.imitation_dir(CONFIG, "quick", "r") != base
+    assert runs.imitation_dir(keyed, "quick", "r") != base
     expert = ExpertConfig(joints=3)
     expert_dirs = {runs.expert_dir(c, "r") for c in variants(expert).values()}
     assert len(expert_dirs) == len(variants(expert)) and runs.expert_dir(expert, "r") not in expert_dirs
     expert_base = runs.expert_dir(expert, "r")
     monkeypatch.setitem(runs.EVALUATION, "episodes", 50)
-    assert runs.imitation_dir(CONFIG, "default", "r") != base and runs.expert_dir(expert, "r") != expert_base
+    assert runs.imitation_dir(keyed, "default", "r") != base and runs.expert_dir(expert, "r") != expert_base
     monkeypatch.undo()
     monkeypatch.setattr(cache, "RESULTS_SCHEMA", cache.RESULTS_SCHEMA + 1)
-    assert runs.imitation_dir(CONFIG, "default", "r") != base
+    assert runs.imitation_dir(keyed, "default", "r") != base
 
 
 def _finished(results: Path) -> Path:

@@ -393,3 +393,43 @@ def test_a_swimmer_imitation_run_is_scored_by_the_swimmers_outcome(rng, tmp_path
     final, artefacts = trainer.finish(tmp_path)
     assert {"ta_ret", "ta_forward_distance", "ta_ret_forward", "sa_ret"} <= set(final) and np.isnan(final["sa_ret"])
     assert artefacts == ["final.pt"] and (tmp_path / "final.pt").exists()
+
+
+def test_the_swimmers_grid_runs_the_frozen_methods_with_their_reacher_settings():
+    from xdimlib.pipeline import grids
+
+    configs = grids.swimmer_configs("default", 2)
+    frozen = {(c.method, c.negatives, c.insert_value) for c in configs if c.method not in ("airl+shaping", "gail+shaping")}
+    assert frozen == {(m, f.get("negatives", "sa"), f.get("insert_value", 0.0)) for m, f in grids.CONFIRM_ROWS}
+    assert {(c.expert_joints, c.agent_joints) for c in configs} == set(grids.SWIMMER_JOINTS)
+    assert {c.family for c in configs} == {"swimmer"} and {c.seed for c in configs} == {0, 1}
+    assert all(c.ppo.gamma == 0.9999 and c.steps == 1_000_000 for c in configs)
+    assert {c.ppo.num_steps for c in configs if c.method == "gwil+raw"} == {1000}  # GWIL rewards whole episodes
+    assert len(configs) == 2 * (2 * len(grids.SWIMMER_PAPER_ROWS) + len(grids.CONFIRM_ROWS)) * len(grids.SWIMMER_JOINTS)
+
+
+def test_the_swimmers_table_scores_forward_distance_against_the_experts(tmp_path):
+    import pandas as pd
+
+    from xdimlib.reports import check, tables
+
+    refs = {3: {"expert": 150.0, "random": 0.5, "zero": -5.0, "expert_forward_distance": 6.0,
+                "random_forward_distance": 0.03, "zero_forward_distance": -0.2}}
+    runs = pd.DataFrame([{"method": "gail+common", "negatives": "ta", "insert_value": 0.0, "action_prior": 1.0,
+                          "expert_joints": 4, "agent_joints": 3, "seed": s, "ta_ret": r, "ratio_random": (r - 0.5) / 149.5,
+                          "ratio_zero": (r + 5) / 155, "ta_forward_distance": d, "cost_env_steps": 3_000_000}
+                         for s, (r, d) in enumerate(((70.0, 3.0), (80.0, 3.0)))])
+    table = tables.swimmer_rows(runs, refs)
+    assert list(table["method"])[:3] == ["Expert (PPO, true reward), 3 links", "Random agent, 3 links",
+                                         "Zero action (do nothing), 3 links"]
+    row = table.iloc[-1]
+    assert row["seeds"] == 2 and row["pair"] == "4 → 3" and row["setting"] == "told"
+    assert row["forward distance"] == "3.00 ± 0.00" and row["of the expert's %"] == "50 ± 0"
+    assert row["r_z %"].startswith(f"{100 * (75 + 5) / 155:.1f} ± ")
+    tables.write_frame(table, tmp_path, "swimmer", "swimmer/01_swimmers", "quick", "t")
+    assert check.check_swimmer(tmp_path) == [f"missing {tmp_path / 'swimmer_experts.csv'}"]
+    tables.write_frame(pd.DataFrame({"links": [3, 4, 5, 6]}), tmp_path, "swimmer_experts", "swimmer/01_swimmers",
+                       "quick", "t")
+    problems = check.check_swimmer(tmp_path)
+    assert problems[0] == f"{tmp_path / 'swimmer.csv'} has 4 rows, expected 19"  # the grid's rows are missing
+    assert problems[1:] == [f"missing or empty {tmp_path / 'learning_curves_swimmer.png'}"]

@@ -305,10 +305,14 @@ def _render(args: argparse.Namespace) -> None:
 
 
 def _check_figures(args: argparse.Namespace) -> None:
-    from .reports.check import check_confirm, check_figures
-    problems = check_figures(args.dir) + (check_confirm(args.dir) if args.confirm else [])
+    from .reports.check import check_confirm, check_figures, check_swimmer
+    problems = (check_swimmer(args.dir) if args.swimmer else
+                check_figures(args.dir) + (check_confirm(args.dir) if args.confirm else []))
     if problems:
         raise ValueError("figures incomplete:\n  " + "\n  ".join(problems))
+    if args.swimmer:
+        print(f"figures in {args.dir}: the swimmers' tables have all their rows; their learning curves are an image")
+        return
     print(f"figures in {args.dir}: every table has all its rows; Fig. 4 and the learning curves are images"
           + ("; the confirmatory tables are whole" if args.confirm else ""))
 
@@ -456,6 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check-figures", help="check that every table has all its rows and Fig. 4 is an image")
     chk.add_argument("--dir", type=rule(options.existing_folder, "--dir"), default="figures/quick")
     chk.add_argument("--confirm", action="store_true", help="also the tables and figures of ./run_all.sh --confirm")
+    chk.add_argument("--swimmer", action="store_true", help="instead, the tables and figures of ./run_all.sh --swimmer")
     chk.set_defaults(func=_check_figures)
     return parser
 

@@ -29,6 +29,8 @@ class Budget:
     """Seeds per row of Table V (beyond the paper; its targets are judged over ≥ 5 seeds)."""
     swimmer_expert_steps: dict[int, int] = dataclasses.field(default_factory=dict)
     """PPO expert steps of the swimmers, by number of links."""
+    swimmer_steps: int = 0
+    """Imitation env steps per agent between swimmers (every method)."""
 
     def expert_steps_for(self, family: str, size: int) -> int:
         """PPO expert steps of the body of ``size`` in task family ``family`` ('reacher', 'swimmer')."""
@@ -40,15 +42,15 @@ class Budget:
 
 BUDGETS = {
     "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1, 1,
-                    {n: 64_000 for n in range(3, 7)}),
+                    {n: 64_000 for n in range(3, 7)}, 8_192),
     "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
-                      1_000_000, 1_000_000, 3, 5, {n: 1_000_000 for n in range(3, 7)}),
+                      1_000_000, 1_000_000, 3, 5, {n: 1_000_000 for n in range(3, 7)}, 1_000_000),
     "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
-                    70_000_000, 120_000_000, 3, 3, {n: 1_000_000 for n in range(3, 7)}),
+                    70_000_000, 120_000_000, 3, 3, {n: 1_000_000 for n in range(3, 7)}, 1_000_000),
 }
 """quick: a smoke test of the whole pipeline; default: where the learning curves have flattened on a
 2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps. The swimmers' experts train for
-1M steps at default (Stable-Baselines3's tuned budget on Swimmer-v5)."""
+1M steps at default (Stable-Baselines3's tuned budget on Swimmer-v5), and so do their imitators (TA's steps)."""
 
 
 def budget(value: object, name: str = "budget") -> str:

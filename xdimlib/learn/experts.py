@@ -59,9 +59,14 @@ hidden 128 with minibatches of 800 −5.18 / −4.39, with lr 1e-3 −5.09 / −
 −4.32 / −4.85, with 128 arms −4.58 / −4.30, 20 epochs −4.87 / —, rollouts of 25 steps −8.60 / —."""
 
 
-SWIMMER_PPO = dataclasses.replace(EXPERT_PPO, gamma=0.9999)
-"""The swimmers' experts: the reachers' with γ = 0.9999, the discount Stable-Baselines3's tuned PPO uses on
-Swimmer-v5 (a shorter horizon keeps PPO from learning the serpentine gait: RL Zoo's hyperparameters)."""
+SWIMMER_PPO = PPOConfig(num_envs=4, num_steps=512, gamma=0.9999, gae_lambda=0.95, learning_rate=3e-4,
+                        anneal_lr=False, minibatch_size=64, hidden=64, init_log_std=0.0, normalize_rewards=False)
+"""The swimmers' experts: Stable-Baselines3's PPO as RL Zoo tunes it for Swimmer (γ = 0.9999; SB3's defaults
+otherwise: 2048-transition rollouts, 10 epochs of 64-transition minibatches, lr 3e-4 held constant, λ = 0.95, 64-wide
+layers, initial std 1, rewards not scaled), on our trainer. On the 3-link swimmer (seed 0, 1M steps) its best policy
+returns 154 on the 100 held-out episodes (its centre of mass 5.9 forward); the reachers' expert settings with γ = 0.9999 stayed near 30–37 (one slow
+undulation): as they are 37.6, with initial std 1 36.5, with minibatches of 400 36.3, with 16 envs × 200 steps and
+minibatches of 200 at lr 3e-4 36 (``xdim bench expert`` compares it with Stable-Baselines3 itself)."""
 
 FAMILY_EXPERTS = {"reacher": {"ppo": EXPERT_PPO}, "swimmer": {"ppo": SWIMMER_PPO, "select_episodes": 10}}
 """Each task family's ExpertConfig settings other than the reacher's defaults (``runs.expert_config`` applies

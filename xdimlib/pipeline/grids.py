@@ -1,5 +1,5 @@
-"""The experiment grids: the configs of the paper's Tables I–IV and Fig. 4, and of Table V (beyond the paper),
-at a budget."""
+"""The experiment grids: the configs of the paper's Tables I–IV and Fig. 4, of Table V (beyond the paper), of the
+confirmatory protocol, and of the swimmers' table, at a budget."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import dataclasses
 from ..core.budgets import get_budget
 from ..imitation.ail import AILConfig
 from ..imitation.methods import parse_method
+from ..learn.experts import SWIMMER_PPO
+from ..sim.families import get_family  # noqa: F401  (grids.get_family: the bodies a grid may use)
 
 TABLE1_METHODS = ("gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",
                   "gail+shaping+mmd", "airl+shaping+dann", "airl+shaping+mmd", "gail+common", "airl+common")
@@ -156,3 +158,34 @@ def paper_budget_configs(budget: str, seeds: int | None = None) -> list[AILConfi
     steps = get_budget("paper") if budget == CONFIRM_BUDGET else get_budget(budget)
     return [imitation_config(budget, m, s, steps=steps.airl_steps if m.startswith("airl") else steps.gail_steps)
             for m in PAPER_BUDGET_METHODS for s in range(n)]
+
+
+# --- a second task family: imitation between swimmers (no method redesigned) ----------------------------------
+
+SWIMMER_JOINTS = ((4, 3), (5, 3))
+"""The swimmers' pairs (links of SE → links of TA)."""
+SWIMMER_PAPER_ROWS = (("airl+shaping", {}), ("gail+shaping", {}))
+"""The paper's rows, with and without the action prior."""
+SWIMMER_CURVE_EPISODES = 5
+"""Episodes of each learning-curve point (1000 steps each; a swimmer's returns vary little between episodes)."""
+
+
+def swimmer_config(budget: str, method: str, seed: int, L: int, M: int, **fields) -> AILConfig:
+    """One run between swimmers: the budget's steps, the swimmers' learner (``experts.SWIMMER_PPO``, with whole
+    1000-step episodes for a head that rewards episodes, GWIL) and the method's settings as the reachers have them."""
+    ppo = SWIMMER_PPO if parse_method(method).head.adversarial else dataclasses.replace(SWIMMER_PPO, num_steps=1000)
+    return AILConfig(**{"method": method, "seed": seed, "family": "swimmer", "expert_joints": L, "agent_joints": M,
+                        "steps": get_budget(budget).swimmer_steps, "ppo": ppo,
+                        "curve_episodes": SWIMMER_CURVE_EPISODES, **fields})
+
+
+def swimmer_configs(budget: str, seeds: int) -> list[AILConfig]:
+    """The swimmers' table: the paper's rows (``SWIMMER_PAPER_ROWS``) with c = 0 and c = 1, then the protocol's
+    methods frozen for the reachers (``CONFIRM_ROWS``: the candidates, ``common`` and GWIL) at the protocol's c, on
+    ``SWIMMER_JOINTS``, seeds 0.."""
+    paper = [swimmer_config(budget, m, s, L, M, action_prior=c, **f)
+             for c in (0.0, CONFIRM_ACTION_PRIOR) for m, f in SWIMMER_PAPER_ROWS for L, M in SWIMMER_JOINTS
+             for s in range(seeds)]
+    frozen = [swimmer_config(budget, m, s, L, M, action_prior=CONFIRM_ACTION_PRIOR, **f)
+              for m, f in CONFIRM_ROWS for L, M in SWIMMER_JOINTS for s in range(seeds)]
+    return paper + frozen

@@ -23,9 +23,10 @@ from ..core import options
 from ..core.budgets import Budget, get_budget, results_dir
 from ..core.progress import LIVE_REFRESH_S, Progress
 from ..core.storage import read_json
-from ..imitation.ail import AILConfig, run_env_steps
+from ..imitation.ail import OUTCOMES, AILConfig, run_env_steps
 from ..learn.evaluate import baselines
 from ..learn.experts import DEMO_SEED, ExpertConfig
+from ..sim.families import get_family
 from .runs import (
     demos_dir,
     expert_config,
@@ -173,11 +174,12 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
 
 def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6), results: str | Path | None = None,
                   jobs: int | None = None, executor: Executor | None = None, scheduler: str | None = None,
-                  seed: int = 0) -> pd.DataFrame:
-    """Train (cached) the experts (draw ``seed``) and demos of every body, then tabulate them beside the random and
-    zero-action baselines."""
+                  seed: int = 0, family: str = "reacher") -> pd.DataFrame:
+    """Train (cached) the experts (draw ``seed``) and demos of every body of ``family`` (``joints``: their sizes), then
+    tabulate them beside the random and zero-action baselines, with the family's outcome (``ail.OUTCOMES``)."""
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
-    experts = [expert_config(j, seed, budget) for j in joints]
+    experts = [expert_config(j, seed, budget, family) for j in joints]
+    outcome, unit = OUTCOMES[family], get_family(family).unit
     phase = [(_expert_job, (e, results), e.total_steps) for e in experts if not demos_ready(e, results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
         execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
@@ -185,10 +187,11 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
     for j, expert in zip(joints, experts):
         _, final = get_expert(expert, results, progress=False)
         demos = read_json(demos_dir(expert, results) / "demos.json")
-        base = baselines(j)
-        rows.append({"joints": j, "expert_return": final["eval_ret"], "expert_final_distance": final["eval_final_distance"],
-                     "expert_success": final["eval_success_rate"], "expert_ctrl": final["eval_ret_ctrl"],
+        base = baselines(j, family=family)
+        rows.append({unit: j, "expert_return": final["eval_ret"], f"expert_{outcome}": final[f"eval_{outcome}"],
+                     **({"expert_success": final["eval_success_rate"]} if "eval_success_rate" in final else {}),
+                     "expert_ctrl": final["eval_ret_ctrl"],
                      "train_steps": final["steps"], "best_step": final["best_step"], "wall_time_s": final["wall_time_s"],
                      "demo_return": demos["mean_return"], "random_return": base["random"].ret,
-                     "zero_return": base["zero"].ret, "zero_final_distance": base["zero"].final_distance})
+                     "zero_return": base["zero"].ret, f"zero_{outcome}": getattr(base["zero"], outcome)})
     return pd.DataFrame(rows)

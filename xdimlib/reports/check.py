@@ -103,3 +103,27 @@ def check_confirm(directory: str | Path) -> list[str]:
     if len(read_table_csv(tables["paper_budget"])) != 3 + len(grids.PAPER_BUDGET_METHODS):
         problems.append(f"{tables['paper_budget']} lacks a row")
     return problems + _images(directory, CONFIRM_FIGURES)
+
+
+SWIMMER_FIGURES = ("learning_curves_swimmer.png",)
+
+
+def check_swimmer(directory: str | Path) -> list[str]:
+    """Problems found in the tables and figures of ``./run_all.sh --swimmer`` (empty when all is well): the experts'
+    table has every body, the swimmers' table the baselines of every TA body and a row per method, settings and pair,
+    each with its seeds and a return."""
+    directory = Path(directory)
+    tables = {name: directory / f"{name}.csv" for name in ("swimmer_experts", "swimmer")}
+    problems = [f"missing {path}" for path in tables.values() if not path.exists()]
+    if problems:
+        return problems
+    if len(read_table_csv(tables["swimmer_experts"])) != len(grids.get_family("swimmer").sizes):
+        problems.append(f"{tables['swimmer_experts']} lacks a body's expert")
+    table = read_table_csv(tables["swimmer"])
+    bodies = {m for _, m in grids.SWIMMER_JOINTS}
+    rows = 3 * len(bodies) + (2 * len(grids.SWIMMER_PAPER_ROWS) + len(grids.CONFIRM_ROWS)) * len(grids.SWIMMER_JOINTS)
+    if len(table) != rows:
+        problems.append(f"{tables['swimmer']} has {len(table)} rows, expected {rows}")
+    elif "seeds" not in table or table["return"].isna().any():
+        problems.append(f"{tables['swimmer']} has rows without seeds or a return")
+    return problems + _images(directory, SWIMMER_FIGURES)

@@ -367,3 +367,43 @@ def control_rows(paired: pd.DataFrame, own: pd.DataFrame) -> tuple[pd.DataFrame,
                   "final distance own": float(both["ta_final_distance_own"].mean())})
     needs = math.isfinite(half) and mean + half < 0
     return pd.DataFrame(lines), "needs paired demonstrations" if needs else "within noise of paired"
+
+
+# --- a second task family: the swimmers -----------------------------------------------------------------------
+
+SWIMMER_KEYS = ["method", "negatives", "insert_value", "action_prior", "expert_joints", "agent_joints"]
+
+
+def swimmer_rows(df: pd.DataFrame, refs_by_links: dict[int, dict[str, float]]) -> pd.DataFrame:
+    """The swimmers' table: the expert, random and zero-action rows of every TA body, then one row per (setting,
+    method, settings, pair): seeds, the return and both ratios of eq. (15) (mean ± 95 % t-interval), the distance the
+    centre of mass travels forward (mean ± interval) and as a share of the TA body's expert's, and what one run cost in
+    env steps. The paper has no swimmer rows: there are no paper columns."""
+    rows = []
+    for m in sorted(refs_by_links):
+        refs = refs_by_links[m]
+        for name, label in (("expert", "Expert (PPO, true reward)"), ("random", "Random agent"),
+                            ("zero", "Zero action (do nothing)")):
+            rows.append({"setting": "—", "method": f"{label}, {m} links", "c": "—", "pair": f"{m}", "seeds": 1,
+                         "return": f"{refs[name]:.2f}",
+                         "r_random %": _fmt(safe_ratio(refs[name], refs["expert"], refs["random"], warn=False),
+                                            float("nan"), 100, 1),
+                         "r_z %": _fmt(safe_ratio(refs[name], refs["expert"], refs["zero"], warn=False),
+                                       float("nan"), 100, 1),
+                         "forward distance": f"{refs[f'{name}_forward_distance']:.2f}",
+                         "of the expert's %": _fmt(refs[f"{name}_forward_distance"] / refs["expert_forward_distance"],
+                                                   float("nan"), 100, 0),
+                         "env steps per run": "—"})
+    for _, g in df.groupby(SWIMMER_KEYS, sort=False):
+        first = g.iloc[0].to_dict()
+        expert = refs_by_links[int(first["agent_joints"])]["expert_forward_distance"]
+        ret, ratio_random, ratio_zero, forward = (ci95(g[k].to_numpy()) for k in
+                                                  ("ta_ret", "ratio_random", "ratio_zero", "ta_forward_distance"))
+        rows.append({"setting": method_setting(first["method"]), "method": _confirm_label(first),
+                     "c": f"{first['action_prior']:g}", "pair": f"{first['expert_joints']} → {first['agent_joints']}",
+                     "seeds": len(g), "return": _fmt(*ret), "r_random %": _fmt(*ratio_random, 100, 1),
+                     "r_z %": _fmt(*ratio_zero, 100, 1), "forward distance": _fmt(*forward),
+                     "of the expert's %": _fmt(forward[0] / expert, forward[1] / abs(expert), 100, 0),
+                     "env steps per run": f"{g['cost_env_steps'].mean() / 1e6:.2f}M"})
+    order = ["—", *SETTING_TEXT]
+    return pd.DataFrame(rows).sort_values("setting", key=lambda s: s.map(order.index), kind="stable")
