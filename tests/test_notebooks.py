@@ -14,7 +14,9 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 """The tables' pipeline (./run_all.sh --quick|--default|--paper)."""
 CONFIRM = sorted((ROOT / "notebooks" / "confirm").glob("[0-9][0-9]_*.ipynb"))
 """The confirmatory protocol's (./run_all.sh --confirm)."""
-EVERY = NOTEBOOKS + CONFIRM
+SWIMMER = sorted((ROOT / "notebooks" / "swimmer").glob("[0-9][0-9]_*.ipynb"))
+"""The second task family's (./run_all.sh --swimmer)."""
+EVERY = NOTEBOOKS + CONFIRM + SWIMMER
 VENV_BIN = Path(sys.executable).parent
 EXECUTED = ROOT / "figures" / "quick" / "notebooks"  # where ./run_all.sh --quick saves the executed notebooks
 WARNING = re.compile(r"\b\w*Warning\b:")  # how Python's warnings print: "<file>:<line>: UserWarning: <text>"
@@ -85,7 +87,7 @@ def _code(nb: dict) -> list[str]:
 @pytest.mark.pipeline
 @pytest.mark.parametrize("path", EVERY, ids=lambda p: p.stem)
 def test_executed_quick_notebooks_have_no_errors_stderr_or_warnings(path):
-    command = "--confirm --quick" if path in CONFIRM else "--quick"
+    command = "--confirm --quick" if path in CONFIRM else "--swimmer --quick" if path in SWIMMER else "--quick"
     executed = EXECUTED / path.relative_to(ROOT / "notebooks")
     if not executed.exists():
         missing(f"{executed.relative_to(ROOT)} does not exist: the quick pipeline has not run it "

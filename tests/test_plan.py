@@ -83,3 +83,12 @@ def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_c
     assert "every run came from the cache" in capsys.readouterr().out
     main(["--raw-rate"])
     assert float(capsys.readouterr().out) > 0
+
+
+def test_the_swimmers_pipeline_counts_its_runs_and_its_experts():
+    configs = pipeline_configs("default", "swimmer")
+    assert configs == grids.swimmer_configs("default", 5) and len(configs) == len(set(configs)) == 80
+    p = plan("default", {"imitation": 3_000.0, "expert": 2_500.0}, "swimmer")
+    assert p.runs == 80 and p.env_steps == sum(run_env_steps(c) for c in configs)
+    assert p.expert_env_steps == 4 * 1_000_000  # one expert of every swimmer, 3 to 6 links
+    assert p.core_hours == pytest.approx((p.env_steps / 3_000 + p.expert_env_steps / 2_500) / 3600)

@@ -349,13 +349,15 @@ def print_ail(rates: dict[str, float], method: str) -> None:
           f"{note}); per agent: {ratio / agents:.2f} ({agents} agent(s) learning at once)")
 
 
-def synthetic_sources(source_joints: tuple[int, ...], episodes: int = 100) -> dict[int, SimpleNamespace]:
+def synthetic_sources(source_joints: tuple[int, ...], episodes: int = 100,
+                      family: str = "reacher") -> dict[int, SimpleNamespace]:
     """Random states (their own next states) and actions in each source body's layout: throughput does not depend
     on what demos contain."""
-    rng, sources = np.random.default_rng(0), {}
+    rng, sources, task = np.random.default_rng(0), {}, FAMILIES[family]
     for j in source_joints:
-        obs = rng.normal(size=(episodes, EPISODE_STEPS, StateLayout(j).dim)).astype(np.float32)
-        actions = rng.uniform(-1, 1, size=(episodes, EPISODE_STEPS, j)).astype(np.float32)
+        layout = task.make_layout(j)
+        obs = rng.normal(size=(episodes, task.episode_steps, layout.dim)).astype(np.float32)
+        actions = rng.uniform(-1, 1, size=(episodes, task.episode_steps, layout.num_joints)).astype(np.float32)
         sources[j] = SimpleNamespace(obs=obs, next_obs=obs, actions=actions)
     return sources
 

@@ -290,7 +290,9 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 def _plan(args: argparse.Namespace) -> None:
     from .plan import measure_rates, print_plans
-    print_plans(tuple(args.budget), tuple(args.cores), measure_rates(), "confirm" if args.confirm else "tables")
+    pipeline = "confirm" if args.confirm else "swimmer" if args.swimmer else "tables"
+    print_plans(tuple(args.budget), tuple(args.cores), measure_rates(family="swimmer" if args.swimmer else "reacher"),
+                pipeline)
 
 
 def _render(args: argparse.Namespace) -> None:
@@ -428,8 +430,11 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--budget", type=rule(budgets.budget, "--budget"), nargs="+", default=["default", "paper"])
     plan.add_argument("--cores", type=rule(lambda v, n: options.positive_int(v, n, 100_000), "--cores"), nargs="+",
                       default=[2, 16, 128])
-    plan.add_argument("--confirm", action="store_true", help="the confirmatory protocol (./run_all.sh --confirm) "
-                      "instead of the tables' pipeline; --budget default is the protocol, quick its smoke test")
+    which = plan.add_mutually_exclusive_group()
+    which.add_argument("--confirm", action="store_true", help="the confirmatory protocol (./run_all.sh --confirm) "
+                       "instead of the tables' pipeline; --budget default is the protocol, quick its smoke test")
+    which.add_argument("--swimmer", action="store_true", help="the swimmers' pipeline (./run_all.sh --swimmer), "
+                       "measured on swimmers")
     plan.set_defaults(func=_plan)
 
     cached = sub.add_parser("runs", help="the cached runs: kind, method, bodies, steps, seed, status, r_z")

@@ -3,7 +3,8 @@ and, after a pipeline, how much of the machine it used (``run_all.sh`` prints it
 
 The runs are the notebooks' own grids at their default parameters (deduplicated, as the cache shares them);
 the throughput is measured here and now: a short imitation run (SA + TA + discriminator) and a short expert
-training, each on one core.
+training, each on one core, of the pipeline's task family. Training env steps only: the swimmers' evaluations (100
+held-out 1000-step episodes of TA and of SA per run, and the curve points) add about a tenth.
 
 Pipeline efficiency = env steps moved / wall time / (cores × one core's raw ``mj_step`` rate), the raw rate
 measured as the pipeline starts: ``python -m xdimlib.plan --raw-rate`` before, ``--efficiency`` after.
@@ -20,21 +21,24 @@ from .core.budgets import get_budget, seeds_for
 from .core.progress import amount, duration
 from .imitation.ail import AILConfig, AILTrainer, run_env_steps
 from .pipeline import grids
-from .sim.envs import BatchedReacherEnv
+from .sim.families import get_family
 
 EXPERT_JOINTS = (2, 3, 4, 5, 6)
 """The bodies notebook 00 trains experts for."""
 
 
-PIPELINES = ("tables", "confirm")
+PIPELINES = ("tables", "confirm", "swimmer")
 """``tables``: notebooks 00–06 (``./run_all.sh --quick|--default|--paper``); ``confirm``: notebooks/confirm, the
-confirmatory protocol and the paper's headline rows at its budget (``./run_all.sh --confirm``)."""
+confirmatory protocol and the paper's headline rows at its budget (``./run_all.sh --confirm``); ``swimmer``:
+notebooks/swimmer, imitation between swimmers (``./run_all.sh --swimmer``)."""
 
 
 def pipeline_configs(budget: str, pipeline: str = "tables") -> list[AILConfig]:
     """Every imitation run of the pipeline's notebooks at their default parameters, each once."""
     if pipeline == "confirm":
         return grids.confirm_configs(budget) + grids.control_configs(budget) + grids.paper_budget_configs(budget)
+    if pipeline == "swimmer":
+        return grids.swimmer_configs(budget, seeds_for(budget, None, beyond=True))
     seeds, beyond = seeds_for(budget, None), seeds_for(budget, None, beyond=True)
     configs = (grids.table1_configs(budget, seeds) + grids.table2_configs(budget, seeds)
                + grids.table3_configs(budget, seeds) + grids.table4_configs(budget, seeds)
@@ -43,22 +47,25 @@ def pipeline_configs(budget: str, pipeline: str = "tables") -> list[AILConfig]:
     return list(dict.fromkeys(configs))
 
 
-def measure_rates(steps: int = 12_800) -> dict[str, float]:
-    """Env steps per second of one core: an imitation run (both agents' steps) and an expert's PPO."""
+def measure_rates(steps: int = 12_800, family: str = "reacher") -> dict[str, float]:
+    """Env steps per second of one core: an imitation run (both agents' steps) and an expert's PPO, of ``family``
+    (the reacher's 3 → 2 and 3-joint expert, the swimmer's 4 → 3 and 3-link expert)."""
     import torch
 
     from .bench import synthetic_sources
-    from .learn.experts import EXPERT_PPO
+    from .learn.experts import FAMILY_EXPERTS
     from .learn.ppo import PPO
 
     torch.set_num_threads(1)
-    config = AILConfig(method="gail+shaping", steps=steps)
-    trainer = AILTrainer(config, synthetic_sources(config.source_joints))
+    config = (AILConfig(method="gail+shaping", steps=steps) if family == "reacher" else
+              grids.swimmer_config("default", "gail+shaping", 0, *grids.SWIMMER_JOINTS[0], steps=steps))
+    trainer = AILTrainer(config, synthetic_sources(config.source_joints, family=family))
     start = time.perf_counter()
     while trainer.steps < steps:
         trainer.iterate()
     imitation = trainer.env_steps / (time.perf_counter() - start)
-    ppo = PPO(BatchedReacherEnv(EXPERT_PPO.num_envs, 3), EXPERT_PPO, 0, steps)
+    expert = FAMILY_EXPERTS[family]["ppo"]
+    ppo = PPO(get_family(family).make_batched(expert.num_envs, 3), expert, 0, steps)
     start = time.perf_counter()
     while ppo.steps < steps:
         rollout = ppo.collect()
@@ -85,7 +92,9 @@ def plan(budget: str, rates: dict[str, float], pipeline: str = "tables") -> Plan
     their own, none of them cached by the tables' pipeline)."""
     configs = pipeline_configs(budget, pipeline)
     env_steps = sum(run_env_steps(c) for c in configs)
-    expert_steps = sum(get_budget(budget).expert_steps[j] for j in EXPERT_JOINTS)
+    family = "swimmer" if pipeline == "swimmer" else "reacher"
+    bodies = get_family(family).sizes if family == "swimmer" else EXPERT_JOINTS
+    expert_steps = sum(get_budget(budget).expert_steps_for(family, j) for j in bodies)
     seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"]
     return Plan(budget, pipeline, len(configs), env_steps, expert_steps, seconds / 3600)
 
@@ -97,7 +106,8 @@ def print_plans(budgets: tuple[str, ...], cores: tuple[int, ...], rates: dict[st
     for name in budgets:
         p = plan(name, rates, pipeline)
         walls = ", ".join(f"{n} cores {p.wall_hours(n):,.1f} h" for n in cores)
-        print(f"{'the confirmatory protocol, ' if pipeline == 'confirm' else ''}budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
+        what = {"tables": "", "confirm": "the confirmatory protocol, ", "swimmer": "the swimmers, "}[pipeline]
+        print(f"{what}budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
               f"experts), {p.core_hours:,.1f} core-hours; wall time {walls}")
 
 

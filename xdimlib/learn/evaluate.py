@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..sim import swimmer
+from ..sim.base import BatchedMujocoEnv
 from ..sim.envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv, clip_actions
 from ..sim.families import get_family
 
@@ -50,25 +51,48 @@ class Score:
         return dataclasses.asdict(self)
 
 
+@dataclasses.dataclass(frozen=True)
+class Episodes:
+    """A batch of whole episodes, stepped together: what a family's score is made of."""
+
+    states: np.ndarray
+    """(T, E, D) the state after each step (the last step's before the autoreset)."""
+    returns: np.ndarray
+    """(E,) each episode's return."""
+    parts: dict[str, np.ndarray]
+    """(E,) each named ``info`` key summed over the episode (the parts of the return)."""
+    start: tuple[np.ndarray, dict[str, np.ndarray]]
+    """The observations and ``info`` of the reset."""
+    end: dict[str, np.ndarray]
+    """The last step's ``info``."""
+
+
+def run_episodes(policy: Policy, envs: BatchedMujocoEnv, steps: int, seed: int, parts: tuple[str, ...]) -> Episodes:
+    """Roll ``policy`` out in ``envs`` for ``steps`` steps from ``reset(seed=seed)``: env i starts on seed + i."""
+    obs, info = envs.reset(seed=seed)
+    start = (obs, info)
+    returns, sums = np.zeros(envs.num_envs), {key: np.zeros(envs.num_envs) for key in parts}
+    states = np.empty((steps, *obs.shape))
+    for t in range(steps):
+        actions = clip_actions(np.asarray(policy(obs), dtype=np.float64))
+        obs, reward, _, _, info = envs.step(actions)
+        states[t] = info.get("final_obs", obs)  # the last step's: before the autoreset
+        returns += reward
+        for key in parts:
+            sums[key] += info[key]
+    return Episodes(states, returns, sums, start, info)
+
+
 def rollout(policy: Policy, num_joints: int, episodes: int = EVAL_EPISODES,
             seed: int = EVAL_SEED) -> tuple[Score, np.ndarray]:
     """Roll ``policy`` out for ``episodes`` 50-step episodes (all at once) on env seeds seed, seed + 1, ...: its
     score and the states it reached, (50, episodes, 3N + 6), the state after each step."""
-    envs = BatchedReacherEnv(episodes, num_joints)
-    obs, _ = envs.reset(seed=seed)
-    ret, dist, ctrl = np.zeros(episodes), np.zeros(episodes), np.zeros(episodes)
-    states = np.empty((EPISODE_STEPS, *obs.shape))
-    for t in range(EPISODE_STEPS):
-        actions = clip_actions(np.asarray(policy(obs), dtype=np.float64))
-        obs, reward, _, _, info = envs.step(actions)
-        states[t] = info.get("final_obs", obs)  # the last step's: before the autoreset
-        ret += reward
-        dist += info["reward_dist"]
-        ctrl += info["reward_ctrl"]
-    final = info["distance"]
-    score = Score(episodes, float(ret.mean()), float(ret.std()), float(dist.mean()), float(ctrl.mean()),
-                  float(final.mean()), float((final < SUCCESS_DISTANCE).mean()))
-    return score, states
+    e = run_episodes(policy, BatchedReacherEnv(episodes, num_joints), EPISODE_STEPS, seed,
+                     ("reward_dist", "reward_ctrl"))
+    final = e.end["distance"]
+    score = Score(episodes, float(e.returns.mean()), float(e.returns.std()), float(e.parts["reward_dist"].mean()),
+                  float(e.parts["reward_ctrl"].mean()), float(final.mean()), float((final < SUCCESS_DISTANCE).mean()))
+    return score, e.states
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,22 +118,17 @@ def swimmer_rollout(policy: Policy, num_links: int, episodes: int = EVAL_EPISODE
                     seed: int = EVAL_SEED) -> tuple[SwimmerScore, np.ndarray]:
     """Roll ``policy`` out for ``episodes`` 1000-step swimmer episodes (all at once) on env seeds seed, seed + 1,
     ...: its score and the states it reached, (1000, episodes, 2N + 2), the state after each step."""
-    envs = swimmer.BatchedSwimmerEnv(episodes, num_links)
-    obs, info = envs.reset(seed=seed)
-    start = swimmer.com_position(np.stack([info["x_position"], info["y_position"]], -1), obs, num_links)
-    ret, forward, ctrl = np.zeros(episodes), np.zeros(episodes), np.zeros(episodes)
-    states = np.empty((swimmer.EPISODE_STEPS, *obs.shape))
-    for t in range(swimmer.EPISODE_STEPS):
-        actions = clip_actions(np.asarray(policy(obs), dtype=np.float64))
-        obs, reward, _, _, info = envs.step(actions)
-        states[t] = info.get("final_obs", obs)  # the last step's: before the autoreset
-        ret += reward
-        forward += info["reward_forward"]
-        ctrl += info["reward_ctrl"]
-    end = swimmer.com_position(np.stack([info["x_position"], info["y_position"]], -1), states[-1], num_links)
-    score = SwimmerScore(episodes, float(ret.mean()), float(ret.std()), float(forward.mean()), float(ctrl.mean()),
-                         float((end - start)[:, 0].mean()))
-    return score, states
+    e = run_episodes(policy, swimmer.BatchedSwimmerEnv(episodes, num_links), swimmer.EPISODE_STEPS, seed,
+                     ("reward_forward", "reward_ctrl"))
+
+    def centre(obs: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
+        return swimmer.com_position(np.stack([info["x_position"], info["y_position"]], -1), obs, num_links)
+
+    travelled = centre(e.states[-1], e.end) - centre(*e.start)
+    score = SwimmerScore(episodes, float(e.returns.mean()), float(e.returns.std()),
+                         float(e.parts["reward_forward"].mean()), float(e.parts["reward_ctrl"].mean()),
+                         float(travelled[:, 0].mean()))
+    return score, e.states
 
 
 ROLLOUTS: dict[str, Callable[..., tuple]] = {"reacher": rollout, "swimmer": swimmer_rollout}
