@@ -432,4 +432,4 @@ def test_the_swimmers_table_scores_forward_distance_against_the_experts(tmp_path
                        "quick", "t")
     problems = check.check_swimmer(tmp_path)
     assert problems[0] == f"{tmp_path / 'swimmer.csv'} has 4 rows, expected 19"  # the grid's rows are missing
-    assert problems[1:] == [f"missing or empty {tmp_path / 'learning_curves_swimmer.png'}"]
+    assert problems[1:] == [f"missing or empty {tmp_path / name}" for name in check.SWIMMER_FIGURES]

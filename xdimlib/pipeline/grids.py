@@ -166,6 +166,8 @@ SWIMMER_JOINTS = ((4, 3), (5, 3))
 """The swimmers' pairs (links of SE → links of TA)."""
 SWIMMER_PAPER_ROWS = (("airl+shaping", {}), ("gail+shaping", {}))
 """The paper's rows, with and without the action prior."""
+SWIMMER_FILMSTRIP_TIMES = (0, 100, 250, 500, 1000)
+"""The steps the swimmers' filmstrip shows (``video.fig1``)."""
 SWIMMER_CURVE_EPISODES = 5
 """Episodes of each learning-curve point (1000 steps each; a swimmer's returns vary little between episodes)."""
 

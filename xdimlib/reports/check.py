@@ -105,7 +105,7 @@ def check_confirm(directory: str | Path) -> list[str]:
     return problems + _images(directory, CONFIRM_FIGURES)
 
 
-SWIMMER_FIGURES = ("learning_curves_swimmer.png",)
+SWIMMER_FIGURES = ("learning_curves_swimmer.png", "filmstrip_swimmer.png", "ta_swimmer_4to3.mp4")
 
 
 def check_swimmer(directory: str | Path) -> list[str]:

@@ -60,6 +60,10 @@ class TaskFamily:
         """``num_envs`` bodies of ``size`` stepped together (a ``base.BatchedMujocoEnv``)."""
         return self._get(self.batched)(num_envs, size, **kwargs)
 
+    def make_single(self, size: int, **kwargs: Any) -> Any:
+        """One body of ``size`` (a ``base.MujocoEnv``; ``render_mode="rgb_array"`` renders it)."""
+        return self._get(self.single)(size, **kwargs)
+
     def batched_class(self) -> type:
         return self._get(self.batched)
 
