@@ -433,3 +433,21 @@ def test_the_swimmers_table_scores_forward_distance_against_the_experts(tmp_path
     problems = check.check_swimmer(tmp_path)
     assert problems[0] == f"{tmp_path / 'swimmer.csv'} has 4 rows, expected 19"  # the grid's rows are missing
     assert problems[1:] == [f"missing or empty {tmp_path / name}" for name in check.SWIMMER_FIGURES]
+
+
+def test_the_family_registry_names_what_its_modules_hold():
+    """Every family's sizes are exactly what its layout accepts, its episode length its env's, its gymnasium id
+    registered with its entry points."""
+    from xdimlib.sim.families import FAMILIES, get_family
+
+    for family in FAMILIES.values():
+        for size in family.sizes:
+            assert family.check_size(size) == size and family.make_layout(size).dim > 0
+        for outside in (family.sizes[0] - 1, family.sizes[-1] + 1):
+            with pytest.raises(ValueError, match=f"{family.unit} must be an integer in"):
+                family.check_size(outside)
+        envs = family.make_batched(2, family.sizes[0])
+        assert envs.max_episode_steps == family.episode_steps == gym.spec(family.env_id).max_episode_steps
+        assert gym.spec(family.env_id).entry_point == family.entry_points()[0]
+    with pytest.raises(ValueError, match="family must be one of reacher, swimmer, got 'ant'"):
+        get_family("ant")
