@@ -36,3 +36,14 @@ def test_render_an_imitation_run_and_its_expert_and_draw_fig1(tiny_copy, tmp_pat
         assert words in capsys.readouterr().err
     assert cli.main(["render", str(run), "--out", str(tmp_path / "x.avi")]) == 2
     assert "--out must end in .mp4 or .gif" in capsys.readouterr().err
+
+
+def test_frames_at_a_stride_are_those_of_every_step():
+    """``every``: the filmstrips and the swimmer's video render only the frames they show, the same ones."""
+    if (why := _can_render()) is not None:
+        pytest.skip(why)
+    policy = lambda obs: np.full((len(obs), 2), 0.3)  # noqa: E731
+    all_frames = video.episode_frames(policy, 2, seed=7, size=64)
+    strided = video.episode_frames(policy, 2, seed=7, size=64, every=10)
+    assert len(all_frames) == 51 and len(strided) == 6
+    np.testing.assert_array_equal(strided, all_frames[::10])

@@ -406,4 +406,5 @@ def swimmer_rows(df: pd.DataFrame, refs_by_links: dict[int, dict[str, float]]) -
                      "of the expert's %": _fmt(forward[0] / expert, forward[1] / abs(expert), 100, 0),
                      "env steps per run": f"{g['cost_env_steps'].mean() / 1e6:.2f}M"})
     order = ["—", *SETTING_TEXT]
-    return pd.DataFrame(rows).sort_values("setting", key=lambda s: s.map(order.index), kind="stable")
+    return (pd.DataFrame(rows).sort_values("setting", key=lambda s: s.map(order.index), kind="stable")
+            .reset_index(drop=True))

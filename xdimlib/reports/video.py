@@ -21,22 +21,23 @@ from ..sim.envs import clip_actions
 from ..sim.families import get_family
 
 FPS = 25
-"""Frames per second of the videos (the reacher steps 50 times per simulated second: half speed; the swimmer 25:
-real time)."""
+"""Frames per second of the videos (the reacher steps 50 times per simulated second: half speed; ``SPEED_UP``)."""
 
 
 def episode_frames(policy: Callable[[np.ndarray], np.ndarray], joints: int, seed: int, size: int = 240,
-                   family: str = "reacher") -> np.ndarray:
-    """(T + 1, size, size, 3) frames of one deterministic episode of the ``family``'s body of size ``joints`` on env
-    seed ``seed`` (for reachers, the same target for every body: ``envs.TARGET_STREAM``)."""
+                   family: str = "reacher", every: int = 1) -> np.ndarray:
+    """Frames (size, size, 3) of one deterministic episode of the ``family``'s body of size ``joints`` on env seed
+    ``seed`` (for reachers, the same target for every body: ``envs.TARGET_STREAM``): the start and every ``every``-th
+    step's, T // every + 1 of them (a swimmer's frame takes about ten times a reacher's to render)."""
     task = get_family(family)
     env = task.make_single(joints, render_mode="rgb_array", width=size, height=size)
     try:
         obs, _ = env.reset(seed=seed)
         frames = [env.render()]
-        for _ in range(task.episode_steps):
+        for t in range(1, task.episode_steps + 1):
             obs, *_ = env.step(clip_actions(np.asarray(policy(obs[None]), dtype=np.float64))[0])
-            frames.append(env.render())
+            if t % every == 0:
+                frames.append(env.render())
         return np.stack(frames)
     finally:
         env.close()
@@ -61,13 +62,18 @@ def run_family(folder: str | Path) -> str:
     return (spec.get("expert") or spec.get("ail") or {}).get("family", "reacher")
 
 
+SPEED_UP = {"reacher": 1, "swimmer": 5}
+"""Each family's video shows every this many steps' frame: the reacher's at half speed, the swimmer's 1000-step
+episode at five times (8 s)."""
+
+
 def render(folder: str | Path, path: str | Path, episodes: int = 1, seed: int = EVAL_SEED) -> Path:
     """A video (MP4 or GIF, by ``path``'s suffix) of the policy a cached run folder holds, on ``episodes``
     held-out episodes one after the other."""
     agent, joints, _ = stored_policy(folder)
     family = run_family(folder)
-    return write_video(np.concatenate([episode_frames(policy_fn(agent), joints, seed + k, family=family)
-                                       for k in range(episodes)]), path)
+    return write_video(np.concatenate([episode_frames(policy_fn(agent), joints, seed + k, family=family,
+                                                      every=SPEED_UP[family]) for k in range(episodes)]), path)
 
 
 def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SEED,
@@ -82,13 +88,15 @@ def fig1(run: str | Path, out_dir: str | Path, caption: str, seed: int = EVAL_SE
     expert_joints, agent_joints = config["expert_joints"], config["agent_joints"]
     family = config.get("family", "reacher")
     unit = get_family(family).unit
+    every = max(1, int(np.gcd.reduce(times)))  # render only the frames at that stride, the figure's among them
     rows = [(f"source expert, {expert_joints} {unit}",
-             episode_frames(policy_fn(expert), expert_joints, seed, family=family)),
-            (f"target agent, {agent_joints} {unit}", episode_frames(policy_fn(ta), agent_joints, seed, family=family))]
+             episode_frames(policy_fn(expert), expert_joints, seed, family=family, every=every)),
+            (f"target agent, {agent_joints} {unit}",
+             episode_frames(policy_fn(ta), agent_joints, seed, family=family, every=every))]
     fig, axes = plt.subplots(2, len(times), figsize=(2.2 * len(times), 4.8))
     for row, (label, frames) in zip(axes, rows):
         for ax, t in zip(row, times):
-            ax.imshow(frames[t])
+            ax.imshow(frames[t // every])
             ax.set_xticks([]), ax.set_yticks([])
             ax.set_title(f"t = {t}", fontsize=8)
         row[0].set_ylabel(label, fontsize=9)
