@@ -78,7 +78,7 @@ def test_bench_expert_scores_both_learners_on_the_same_episodes(capsys, monkeypa
     monkeypatch.setattr(evaluate, "evaluate", two_episodes)
     rows = bench.bench_expert_vs_sb3("swimmer", 3, steps=6400, seeds=(0,))
     assert [r["learner"].split()[0] for r in rows] == ["xdimlib", "Stable-Baselines3"]
-    assert rows[0]["steps"] == 6400 and rows[1]["steps"] == 8192  # whole rollouts: ours of 3200, SB3's of 2048
+    assert rows[0]["steps"] == rows[1]["steps"] == 8192  # whole rollouts of 2048 (4 x 512 ours, SB3 one env)
     assert scored[-2:] == [(3, evaluate.EVAL_SEED, "swimmer")] * 2 and all(r["episodes"] == 2 for r in rows)
     bench.print_expert_vs_sb3(rows)
     out = capsys.readouterr().out
