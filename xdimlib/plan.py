@@ -3,8 +3,9 @@ and, after a pipeline, how much of the machine it used (``run_all.sh`` prints it
 
 The runs are the notebooks' own grids at their default parameters (deduplicated, as the cache shares them);
 the throughput is measured here and now: a short imitation run (SA + TA + discriminator) and a short expert
-training, each on one core, of the pipeline's task family. Training env steps only: the swimmers' evaluations (100
-held-out 1000-step episodes of TA and of SA per run, and the curve points) add about a tenth.
+training, each on one core, of the pipeline's task family. Training env steps only: a swimmer run's evaluations
+(100 held-out 1000-step episodes of TA and of SA, and twenty 5-episode curve points) step 300k more, against its 1M
+to 2M of training, without updates; its GWIL runs' Gromov-Wasserstein couplings are not counted either.
 
 Pipeline efficiency = env steps moved / wall time / (cores × one core's raw ``mj_step`` rate), the raw rate
 measured as the pipeline starts: ``python -m xdimlib.plan --raw-rate`` before, ``--efficiency`` after.
