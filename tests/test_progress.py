@@ -36,9 +36,14 @@ def test_plain_lines_come_at_the_start_each_tenth_and_each_interval_then_a_closi
 def test_the_prior_rate_gives_the_time_left_until_a_run_finishes(clock, capsys):
     bar = Progress("experts (default)", 5, 12_000_000, prior=10_000.0, live=False)
     assert "about 20 min 00 s left" in capsys.readouterr().out
-    clock["t"] += 100
+    clock["t"] += 60  # nothing finished yet: the prior's estimate less the time gone by
+    assert bar.left_s() == pytest.approx(1200 - 60)
+    clock["t"] += 40
     bar.advance(1, 3_000_000)  # measured: 30,000 env steps per second
     assert bar.left_s() == pytest.approx(9_000_000 / 30_000)
+    late = Progress("experts (default)", 5, 12_000_000, prior=10_000.0, live=False)
+    clock["t"] += 1300  # longer than the prior predicted, and still nothing finished
+    assert late.left_s() is None and "time left not known yet" in late.status()
 
 
 def test_the_interval_is_checked_as_its_flag_would_be(monkeypatch):

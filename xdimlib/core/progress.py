@@ -73,10 +73,16 @@ class Progress:
         return int(fraction * 10 + 1e-9)
 
     def left_s(self) -> float | None:
-        """Seconds left by the rate measured here, else by the prior; None while neither is known."""
+        """Seconds left by the rate measured here; before anything has finished, what the prior rate gives the whole
+        work less the time gone by. None while neither is known, or once the prior's estimate has run out."""
         elapsed, moved = time.monotonic() - self.start, self.steps - self.first_steps
-        rate = moved / elapsed if moved and elapsed > 0 else self.prior
-        return None if not rate else max(self.total_steps - self.steps, 0.0) / rate
+        work = max(self.total_steps - self.steps, 0.0)
+        if moved and elapsed > 0:
+            return work / (moved / elapsed)
+        if not self.prior:
+            return None
+        left = work / self.prior - elapsed
+        return left if left > 0 else None
 
     def counts(self) -> str:
         if self.unit == "step":  # a run's clock: its steps are the work
