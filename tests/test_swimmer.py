@@ -451,3 +451,15 @@ def test_the_family_registry_names_what_its_modules_hold():
         assert gym.spec(family.env_id).entry_point == family.entry_points()[0]
     with pytest.raises(ValueError, match="family must be one of reacher, swimmer, got 'ant'"):
         get_family("ant")
+
+
+@pytest.mark.slow
+def test_xdim_evaluate_reads_a_swimmer_expert(tmp_path, capsys):
+    from xdimlib import cli
+    from xdimlib.pipeline.runs import get_expert
+
+    ppo = dataclasses.replace(SWIMMER_PPO, num_envs=4, num_steps=100, minibatch_size=400, update_epochs=1)
+    config = ExpertConfig(joints=4, family="swimmer", total_steps=400, select_every=400, select_episodes=1, ppo=ppo)
+    folder, _ = get_expert(config, tmp_path, progress=False)
+    assert cli.main(["evaluate", str(folder), "--episodes", "2"]) == 0
+    assert "expert, 4 links, 2 held-out episodes: return" in capsys.readouterr().out

@@ -268,13 +268,18 @@ def _evaluate(args: argparse.Namespace) -> None:
     from .core.storage import read_json
     from .learn.evaluate import EVAL_SEED, evaluate
     from .learn.ppo import policy_fn
-    from .pipeline.runs import safe_ratio, stored_policy
+    from .pipeline.runs import run_family, safe_ratio, stored_policy
+    from .sim.families import get_family
     agent, joints, what = stored_policy(args.folder)
+    family = run_family(args.folder)
     if args.views and what != "ta":
         raise ValueError(f"--views needs an imitation run's folder; {args.folder} holds an expert")
-    score = evaluate(policy_fn(agent), joints, args.episodes, EVAL_SEED)
-    line = (f"{what}, {joints} joints, {args.episodes} held-out episodes: return {score.ret:.2f}, final distance "
-            f"{score.final_distance:.3f}, success {score.success_rate:.0%}")
+    if args.views and family != "reacher":
+        raise ValueError(f"--views compares a reacher's fingertip and joints; {args.folder} holds a {family} run")
+    score = evaluate(policy_fn(agent), joints, args.episodes, EVAL_SEED, family)
+    outcome = _outcome({f"eval_{k}": v for k, v in score.to_dict().items()})
+    line = (f"{what}, {joints} {get_family(family).unit}, {args.episodes} held-out episodes: return {score.ret:.2f}, "
+            f"{outcome}")
     if what == "ta":  # against the reference scores of TA's body the run was scored with
         final = read_json(args.folder / "final.json")
         line += (f"; imitation ratio {safe_ratio(score.ret, final['ref_expert'], final['ref_random']):.1%} "
@@ -296,13 +301,15 @@ def _plan(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from .pipeline.runs import stored_policy
+    from .pipeline.runs import run_family, stored_policy
     from .reports.video import render
+    from .sim.families import get_family
     _, joints, what = stored_policy(args.folder)
     out = args.out or args.folder / f"{what}.mp4"
     if out.suffix not in (".mp4", ".gif"):
         raise options.OptionError(f"--out must end in .mp4 or .gif, got {str(out)!r}")
-    print(f"video: {render(args.folder, out, args.episodes)} ({what}, {joints} joints, {args.episodes} held-out "
+    unit = get_family(run_family(args.folder)).unit
+    print(f"video: {render(args.folder, out, args.episodes)} ({what}, {joints} {unit}, {args.episodes} held-out "
           f"episode(s))")
 
 

@@ -26,6 +26,7 @@ from ..learn.experts import (
     ExpertConfig,
     load_demos,
     load_expert,
+    load_expert_body,
     make_demos,
     train_expert,
 )
@@ -366,14 +367,20 @@ def _imitation_policy(run: Path) -> tuple[Agent, dict]:
     return agent, config
 
 
+def run_family(folder: str | Path) -> str:
+    """The task family of a cached run folder (its config.json)."""
+    spec = read_json(Path(folder) / "config.json")
+    return (spec.get("expert") or spec.get("ail") or {}).get("family", "reacher")
+
+
 def stored_policy(folder: str | Path) -> tuple[Agent, int, str]:
     """The policy a cached run folder holds: an expert's best (``best.pt``) or an imitation run's TA
-    (``final.pt``); with its number of joints and what it is ('expert' or 'ta')."""
+    (``final.pt``); with its body's size (joints, or links) and what it is ('expert' or 'ta')."""
     folder = Path(folder)
     if (folder / "final.json").exists() and (folder / "best.pt").exists():
         verified_folder(folder)
-        agent = load_expert(folder)
-        return agent, agent.log_std.shape[0], "expert"
+        agent, _, size = load_expert_body(folder)
+        return agent, size, "expert"
     if (folder / "final.json").exists() and (folder / "final.pt").exists():
         agent, config = _imitation_policy(folder)
         return agent, int(config["agent_joints"]), "ta"

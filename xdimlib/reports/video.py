@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core.provenance import header
-from ..core.storage import read_json
 from ..learn.evaluate import EVAL_SEED
 from ..learn.ppo import policy_fn
-from ..pipeline.runs import imitation_policies, stored_policy
+from ..pipeline.runs import imitation_policies, run_family, stored_policy
 from ..sim.envs import clip_actions
 from ..sim.families import get_family
 
@@ -54,12 +53,6 @@ def write_video(frames: np.ndarray, path: str | Path, fps: int = FPS) -> Path:
     else:
         imageio.mimwrite(path, list(frames), fps=fps, codec="libx264", macro_block_size=8)
     return path
-
-
-def run_family(folder: str | Path) -> str:
-    """The task family of a cached run folder (its config.json)."""
-    spec = read_json(Path(folder) / "config.json")
-    return (spec.get("expert") or spec.get("ail") or {}).get("family", "reacher")
 
 
 SPEED_UP = {"reacher": 1, "swimmer": 5}
