@@ -9,7 +9,7 @@ from ..core.budgets import get_budget
 from ..imitation.ail import AILConfig
 from ..imitation.methods import parse_method
 from ..learn.experts import SWIMMER_PPO
-from ..sim.families import get_family  # noqa: F401  (grids.get_family: the bodies a grid may use)
+from ..sim.families import get_family
 
 TABLE1_METHODS = ("gail+cca", "airl+cca", "airl+ae", "gail+shaping", "airl+shaping", "gail+shaping+dann",
                   "gail+shaping+mmd", "airl+shaping+dann", "airl+shaping+mmd", "gail+common", "airl+common")
@@ -162,6 +162,8 @@ def paper_budget_configs(budget: str, seeds: int | None = None) -> list[AILConfi
 
 # --- a second task family: imitation between swimmers (no method redesigned) ----------------------------------
 
+SWIMMER_LINKS = tuple(get_family("swimmer").sizes)
+"""Every swimmer body, 3 to 6 links (the experts' table)."""
 SWIMMER_JOINTS = ((4, 3), (5, 3))
 """The swimmers' pairs (links of SE → links of TA)."""
 SWIMMER_PAPER_ROWS = (("airl+shaping", {}), ("gail+shaping", {}))

@@ -117,7 +117,7 @@ def check_swimmer(directory: str | Path) -> list[str]:
     problems = [f"missing {path}" for path in tables.values() if not path.exists()]
     if problems:
         return problems
-    if len(read_table_csv(tables["swimmer_experts"])) != len(grids.get_family("swimmer").sizes):
+    if len(read_table_csv(tables["swimmer_experts"])) != len(grids.SWIMMER_LINKS):
         problems.append(f"{tables['swimmer_experts']} lacks a body's expert")
     table = read_table_csv(tables["swimmer"])
     bodies = {m for _, m in grids.SWIMMER_JOINTS}

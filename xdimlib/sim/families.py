@@ -64,9 +64,6 @@ class TaskFamily:
         """One body of ``size`` (a ``base.MujocoEnv``; ``render_mode="rgb_array"`` renders it)."""
         return self._get(self.single)(size, **kwargs)
 
-    def batched_class(self) -> type:
-        return self._get(self.batched)
-
     def entry_points(self) -> tuple[str, str]:
         """gymnasium's entry points of the single and the batched env."""
         return f"xdimlib.sim.{self.module}:{self.single}", f"xdimlib.sim.{self.module}:{self.batched}"
