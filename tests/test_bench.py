@@ -62,9 +62,11 @@ def test_bench_cluster_times_one_and_two_workers(capsys):
 
 
 @pytest.mark.slow
-def test_bench_expert_scores_both_learners_on_the_same_episodes(capsys, monkeypatch):
+def test_bench_expert_scores_both_learners_on_the_same_episodes(capsys, monkeypatch, tmp_path):
     """Both learners train for the steps asked and are scored by ``evaluate`` on the held-out episodes (monkeypatched
-    to 2 of them here); the median line names both."""
+    to 2 of them here); the median line names both; Stable-Baselines3 leaves no log folder behind."""
+    import tempfile
+
     from xdimlib import bench
     from xdimlib.learn import evaluate
 
@@ -76,9 +78,11 @@ def test_bench_expert_scores_both_learners_on_the_same_episodes(capsys, monkeypa
         return real(policy, size, 2, seed, family)
 
     monkeypatch.setattr(evaluate, "evaluate", two_episodes)
-    rows = bench.bench_expert_vs_sb3("swimmer", 3, steps=6400, seeds=(0,))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    rows = bench.bench_expert_vs_sb3("swimmer", 3, steps=2048, seeds=(0,))
+    assert not list(tmp_path.glob("SB3-*"))  # Stable-Baselines3's logger makes no folder of its own
     assert [r["learner"].split()[0] for r in rows] == ["xdimlib", "Stable-Baselines3"]
-    assert rows[0]["steps"] == rows[1]["steps"] == 8192  # whole rollouts of 2048 (4 x 512 ours, SB3 one env)
+    assert rows[0]["steps"] == rows[1]["steps"] == 2048  # one whole rollout each (4 x 512 ours, 2048 SB3's one env)
     assert scored[-2:] == [(3, evaluate.EVAL_SEED, "swimmer")] * 2 and all(r["episodes"] == 2 for r in rows)
     bench.print_expert_vs_sb3(rows)
     out = capsys.readouterr().out

@@ -46,6 +46,62 @@ def test_the_prior_rate_gives_the_time_left_until_a_run_finishes(clock, capsys):
     assert late.left_s() is None and "time left not known yet" in late.status()
 
 
+def test_running_items_give_the_rate_before_any_finishes_and_a_resumed_ones_earlier_steps_do_not(clock):
+    bar = Progress("sweep (default)", 4, 4_000_000, live=False, enabled=False)
+    clock["t"] += 100
+    bar.running(done=600_000, moved=500_000)  # two runs in flight; one had done 100k before this sweep
+    assert bar.left_s() == pytest.approx((4_000_000 - 600_000) / 5_000)
+    clock["t"] += 100
+    bar.advance(1, 1_000_000, earlier=100_000)  # the resumed one finishes
+    bar.running(done=400_000, moved=400_000)
+    assert bar.left_s() == pytest.approx((4_000_000 - 1_400_000) / ((900_000 + 400_000) / 200))
+
+
+def test_a_sweep_counts_how_far_its_running_runs_have_come(tmp_path, monkeypatch):
+    """A run's progress comes from the last whole row of its metrics.csv, read while it runs; the steps it had done
+    before the sweep (a resumed run) are no part of the rate."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from xdimlib.core.storage import last_step
+    from xdimlib.pipeline import sweeps
+
+    metrics = tmp_path / "metrics.csv"
+    assert last_step(metrics) == 0.0  # no file yet
+    metrics.write_text("step,loss\n")
+    assert last_step(metrics) == 0.0  # the header alone
+    metrics.write_text("step,loss\n100,0.5\n")  # an interrupted run's first row
+    seen, moved, release = [], threading.Event(), threading.Event()
+    monkeypatch.setattr(sweeps, "LIVE_REFRESH_S", 0.01)
+    monkeypatch.setattr(Progress, "running", lambda self, done, flight: seen.append((done, flight)))
+    advanced = []
+    real_advance = Progress.advance
+    monkeypatch.setattr(Progress, "advance", lambda self, items, steps, note="", earlier=0.0: (
+        advanced.append((steps, earlier)), real_advance(self, items, steps, note, earlier)))
+
+    def run() -> None:
+        with open(metrics, "a") as f:
+            f.write("300,0.4\n400,0.")  # a whole row and a partial one, mid-write
+        moved.set()
+        release.wait(10)
+
+    def watch() -> None:
+        moved.wait(10)
+        for _ in range(1000):  # until the sweep has seen the row (10 s at most)
+            if (600.0, 400.0) in seen:
+                break
+            release.wait(0.01)
+        release.set()
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    with ThreadPoolExecutor(1) as pool:
+        sweeps.execute([[sweeps.Task(run, (), 1000, tmp_path, 500)]], 1, pool, "sweep (test)")
+    watcher.join()
+    assert (600.0, 400.0) in seen  # step 300 of 500 = 600 of 1000 env steps, 400 of them in this sweep
+    assert advanced == [(1000, 200.0)]
+
+
 def test_the_interval_is_checked_as_its_flag_would_be(monkeypatch):
     monkeypatch.setenv(progress.INTERVAL_VARIABLE, "soon")
     with pytest.raises(OptionError, match="\\$XDIM_PROGRESS_INTERVAL must be a whole number"):

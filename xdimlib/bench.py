@@ -124,9 +124,18 @@ def sb3_rate(num_joints: int, steps: int) -> Callable[[], int]:
 
     def run() -> int:
         envs = make_vec_env("xdimlib/Reacher-v0", n_envs=8, seed=0, env_kwargs={"num_joints": num_joints})
-        SB3PPO("MlpPolicy", envs, n_steps=256, seed=0, device="cpu").learn(total_timesteps=steps)
+        without_log_folder(SB3PPO("MlpPolicy", envs, n_steps=256, seed=0, device="cpu")).learn(total_timesteps=steps)
         return steps
     return run
+
+
+def without_log_folder(model):
+    """A Stable-Baselines3 model whose logger writes nothing (left alone, every ``learn`` makes an empty
+    ``SB3-<date>`` folder in the temporary directory)."""
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def bench_expert_vs_sb3(family: str = "swimmer", size: int = 3, steps: int = 1_000_000,
@@ -167,7 +176,7 @@ def bench_expert_vs_sb3(family: str = "swimmer", size: int = 3, steps: int = 1_0
                      "wall_s": wall, **ours.to_dict()})
         envs = VecNormalize(make_vec_env(task.env_id, n_envs=1, seed=seed, env_kwargs={task.size: size}),
                             norm_obs=True, norm_reward=False)
-        model = SB3PPO("MlpPolicy", envs, gamma=0.9999, seed=seed, device="cpu")
+        model = without_log_folder(SB3PPO("MlpPolicy", envs, gamma=0.9999, seed=seed, device="cpu"))
         t0 = time.perf_counter()
         model.learn(total_timesteps=steps)
         wall = time.perf_counter() - t0

@@ -4,8 +4,9 @@ On a terminal a long step is one live tqdm line, redrawn at least every ``LIVE_R
 file, ``tee``, CI, a notebook's saved output) it is a plain line at least every tenth of the work or every
 ``$XDIM_PROGRESS_INTERVAL`` seconds (60 unless set), whichever comes first, and a closing line with the totals, so
 what a reader sees afterwards is the finished state. The time left is the work left (env steps, the cost model of
-``xdim plan``) over the rate: the one measured so far, or before anything has finished the ``prior`` rate (env
-steps per second) the caller measured on earlier runs.
+``xdim plan``) over the rate: the one measured so far (the finished items' env steps and how far the running ones
+have come, :meth:`Progress.running`), or before anything has moved the ``prior`` rate (env steps per second) the
+caller measured on earlier runs.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ class Progress:
                  enabled: bool = True, live: bool | None = None, done: int = 0, steps: float = 0.0):
         self.desc, self.total, self.total_steps, self.unit, self.prior = desc, total, total_steps, unit, prior
         self.done, self.steps, self.first_steps = done, steps, steps
+        self.flight_done = self.flight_moved = 0.0  # the running items' env steps: all done, and done since the start
         self.enabled, self.note, self.printed = enabled, "", False
         self.live = sys.stderr.isatty() if live is None else live
         self.start = self.last_line = time.monotonic()
@@ -73,10 +75,11 @@ class Progress:
         return int(fraction * 10 + 1e-9)
 
     def left_s(self) -> float | None:
-        """Seconds left by the rate measured here; before anything has finished, what the prior rate gives the whole
-        work less the time gone by. None while neither is known, or once the prior's estimate has run out."""
-        elapsed, moved = time.monotonic() - self.start, self.steps - self.first_steps
-        work = max(self.total_steps - self.steps, 0.0)
+        """Seconds left by the rate measured here (finished and running items); before anything has moved, what the
+        prior rate gives the whole work less the time gone by. None while neither is known, or once the prior's estimate has run out."""
+        elapsed = time.monotonic() - self.start
+        moved = self.steps - self.first_steps + self.flight_moved
+        work = max(self.total_steps - self.steps - self.flight_done, 0.0)
         if moved and elapsed > 0:
             return work / (moved / elapsed)
         if not self.prior:
@@ -96,8 +99,15 @@ class Progress:
         note = f" ({self.note})" if self.note else ""
         return f"{self.counts()}, {duration(time.monotonic() - self.start)}, {eta}{note}"
 
-    def advance(self, items: int = 1, steps: float = 0.0, note: str = "") -> None:
+    def running(self, done: float, moved: float) -> None:
+        """How far the items still running have come, in env steps: ``done`` in all, ``moved`` of them since this
+        began (a resumed item's earlier steps are no part of the rate)."""
+        self.flight_done, self.flight_moved = done, moved
+
+    def advance(self, items: int = 1, steps: float = 0.0, note: str = "", earlier: float = 0.0) -> None:
+        """``items`` finished, worth ``steps`` env steps, ``earlier`` of which were done before this began."""
         self.done, self.steps, self.note = self.done + items, self.steps + steps, note or self.note
+        self.first_steps += earlier
         if self.bar is not None:
             self.bar.update(items)
         self.tick()

@@ -185,6 +185,24 @@ class MetricsCSV:
             w.writerow(row)
 
 
+def last_step(path: str | Path) -> float:
+    """The ``step`` of a metrics file's last whole row, read from its tail (a running run's, cheaply and without a
+    lock); 0 where there is no file or no whole row yet."""
+    try:
+        with open(path, "rb") as f:
+            header = f.readline().decode().rstrip("\n").split(",")
+            f.seek(max(f.seek(0, os.SEEK_END) - 4096, 0))
+            tail = f.read().decode(errors="replace").split("\n")
+    except OSError:
+        return 0.0
+    try:
+        column = header.index("step")
+        row = next(line.split(",") for line in reversed(tail[:-1]) if line.count(",") == len(header) - 1)
+        return float(row[column])
+    except (ValueError, StopIteration):  # no whole row yet (or only the header)
+        return 0.0
+
+
 def read_metrics(path: str | Path) -> list[dict[str, float]]:
     """The rows of a metrics file as floats; a damaged file (a partial row included) raises CorruptFileError."""
     path = Path(path)

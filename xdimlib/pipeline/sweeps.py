@@ -8,6 +8,7 @@ path, and sets up its own torch threads, so a worker on another machine needs on
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import os
 import statistics
@@ -22,7 +23,7 @@ import torch
 from ..core import options
 from ..core.budgets import Budget, get_budget, results_dir
 from ..core.progress import LIVE_REFRESH_S, Progress
-from ..core.storage import read_json
+from ..core.storage import last_step, read_json
 from ..imitation.ail import OUTCOMES, AILConfig, run_env_steps
 from ..learn.evaluate import baselines
 from ..learn.experts import DEMO_SEED, ExpertConfig
@@ -35,6 +36,7 @@ from .runs import (
     finished_records,
     get_demos,
     get_expert,
+    imitation_dir,
     imitation_inputs,
     reference_expert,
     run_imitation,
@@ -101,8 +103,29 @@ def experts_needed(configs: list[AILConfig], budget: Budget) -> dict[ExpertConfi
     return {e: tuple(sorted(seeds)) for e, seeds in sorted(needed.items(), key=lambda kv: (kv[0].seed, kv[0].joints))}
 
 
-Task = tuple[Callable, tuple, int]
-"""A job of a sweep: (function, arguments, the env steps it will take)."""
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """A job of a sweep: ``fn(*args)``, worth ``env_steps``; ``folder`` is the run folder whose metrics.csv says how
+    far it has come, in steps of its schedule's ``clock`` (of ``clock`` in all)."""
+
+    fn: Callable
+    args: tuple
+    env_steps: int
+    folder: Path | None = None
+    clock: int = 0
+
+    def done_steps(self) -> float:
+        """The env steps this task has done so far, by its metrics.csv's last row (0 before its first)."""
+        if self.folder is None or not self.clock:
+            return 0.0
+        return min(last_step(self.folder / "metrics.csv") / self.clock, 1.0) * self.env_steps
+
+
+def expert_task(config: ExpertConfig, results: str, demo_seeds: tuple[int, ...] = (DEMO_SEED,)) -> Task:
+    """The task that trains an expert (unless the cache holds it) and demonstrates it on each of ``demo_seeds``."""
+    folder = expert_dir(config, results)
+    return Task(_expert_job, (config, results, demo_seeds),
+                0 if (folder / "final.json").exists() else config.total_steps, folder, config.total_steps)
 
 
 def cached_rate(results: str | Path | None) -> float | None:
@@ -115,24 +138,30 @@ def cached_rate(results: str | Path | None) -> float | None:
 
 def execute(phases: list[list[Task]], jobs: int, executor: Executor | None, desc: str,
             prior: float | None = None) -> None:
-    """Run (function, args, env steps) tasks phase by phase on ``executor`` (default: a spawn process pool), with one
-    progress line: runs and env steps done, time taken and left (``prior``: the env steps per second of the whole
-    pool before any run finishes). Nothing starts when there is nothing to do, so a finished sweep costs no worker
+    """Run tasks phase by phase on ``executor`` (default: a spawn process pool), with one progress line: runs and
+    env steps done, time taken and left, by the finished runs and how far the running ones have come (``prior``:
+    the env steps per second of the whole pool before any run has moved). Nothing starts when there is nothing to do, so a finished sweep costs no worker
     start-up."""
     total = sum(map(len, phases))
     if total == 0:
         return
     pool = executor or ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
-    progress = Progress(desc, total, sum(steps for phase in phases for *_, steps in phase), prior=prior)
+    progress = Progress(desc, total, sum(task.env_steps for phase in phases for task in phase), prior=prior)
     finished = False
     try:
         for phase in phases:
-            pending: dict[Future, int] = {pool.submit(fn, *args): steps for fn, args, steps in phase}
+            earlier = [task.done_steps() for task in phase]  # a resumed run's steps before this sweep, read first
+            pending: dict[Future, tuple[Task, float]] = {pool.submit(task.fn, *task.args): (task, before)
+                                                         for task, before in zip(phase, earlier)}
             while pending:
                 done, _ = wait(pending, timeout=LIVE_REFRESH_S, return_when=FIRST_COMPLETED)
                 for f in done:
                     f.result()
-                    progress.advance(1, pending.pop(f))
+                    task, earlier = pending.pop(f)
+                    progress.advance(1, task.env_steps, earlier=earlier)
+                running = [(task.done_steps(), earlier) for task, earlier in pending.values()]
+                progress.running(sum(steps for steps, _ in running),
+                                 sum(max(steps - earlier, 0.0) for steps, earlier in running))
                 progress.tick()
         finished = True
     finally:
@@ -164,9 +193,9 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)  # jobs carry the budget itself
     experts = {e: seeds for e, seeds in experts_needed(configs, budget).items() if not demos_ready(e, results, seeds)}
     todo = [c for c in configs if finished_imitation(c, budget, results) is None]
-    trained = {e for e in experts if (expert_dir(e, results) / "final.json").exists()}  # demonstrations only to make
-    phases = [[(_expert_job, (e, results, seeds), 0 if e in trained else e.total_steps) for e, seeds in experts.items()],
-              [(_imitation_job, (c, budget, results), run_env_steps(c)) for c in todo]]
+    phases = [[expert_task(e, results, seeds) for e, seeds in experts.items()],
+              [Task(_imitation_job, (c, budget, results), run_env_steps(c), imitation_dir(c, budget, results), c.steps)
+               for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
         execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
@@ -180,7 +209,7 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
     results, jobs, budget = str(results_dir(results)), _jobs(jobs), get_budget(budget)
     experts = [expert_config(j, seed, budget, family) for j in joints]
     outcome, unit = OUTCOMES[family], get_family(family).unit
-    phase = [(_expert_job, (e, results), e.total_steps) for e in experts if not demos_ready(e, results)]
+    phase = [expert_task(e, results) for e in experts if not demos_ready(e, results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
         execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
     rows = []
