@@ -6,13 +6,14 @@ from xdimlib.core.budgets import get_budget
 from xdimlib.imitation.ail import run_env_steps, source_agent_share, trains_source_agent
 from xdimlib.pipeline import grids
 from xdimlib.plan import EXPERT_JOINTS, pipeline_configs, plan
+from xdimlib.sim.families import get_family
 
 
 def test_the_plan_counts_every_run_of_the_notebooks_once():
     configs = pipeline_configs("default")
     assert len(configs) == len(set(configs))
     assert set(grids.table5_configs("default", 5)) <= set(configs) and set(grids.table1_configs("default", 3)) <= set(configs)
-    p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0})
+    p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0, "coupling_s": 0.01})
     assert p.runs == len(configs)
     assert p.env_steps == sum(round(c.steps * (1 + source_agent_share(c))) for c in configs)
     settled = grids.imitation_config("default", "gail+experts-stepwise-gate", expert_joints=4, agent_joints=3,
@@ -21,7 +22,10 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     assert source_agent_share(grids.imitation_config("default", "gail+gate", negatives="sa+ta")) == 1.0
     assert source_agent_share(grids.imitation_config("default", "gail+common", negatives="ta")) == 0.0
     assert p.expert_env_steps == sum(get_budget("default").expert_steps[j] for j in EXPERT_JOINTS)
-    assert p.core_hours == pytest.approx((p.env_steps / 10_000 + p.expert_env_steps / 5_000) / 3600)
+    gwil = [c for c in configs if c.method == "gwil+raw"]
+    assert gwil and p.couplings == sum(c.steps // 50 for c in gwil)  # one per TA episode of a GWIL run
+    assert p.coupling_hours == pytest.approx(p.couplings * 0.01 / 3600)
+    assert p.core_hours == pytest.approx((p.env_steps / 10_000 + p.expert_env_steps / 5_000) / 3600 + p.coupling_hours)
     assert p.wall_hours(4) == pytest.approx(p.core_hours / 4)
     assert not trains_source_agent(grids.imitation_config("default", "gail+common", negatives="ta"))
     assert trains_source_agent(grids.imitation_config("default", "gail+gate", negatives="ta"))
@@ -42,7 +46,7 @@ def test_the_protocol_is_its_own_pipeline_on_seeds_and_experts_no_table_uses():
     assert sorted((c.method, c.steps, c.seed) for c in paper) == [
         ("airl+shaping", 120_000_000, s) for s in range(3)] + [("gail+shaping+mmd", 70_000_000, s) for s in range(3)]
     assert {(c.action_prior, c.negatives, c.expert_joints, c.agent_joints) for c in paper} == {(0.0, "sa", 3, 2)}
-    p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0}, "confirm")
+    p = plan("default", {"imitation": 10_000.0, "expert": 5_000.0, "coupling_s": 0.01}, "confirm")
     assert p.runs == 216 and p.env_steps == sum(run_env_steps(c) for c in confirm + control + paper)
     assert set(grids.paper_budget_configs("quick")) <= set(pipeline_configs("quick"))  # its smoke test: Table I's runs
     smoke = grids.confirm_configs("quick")
@@ -88,7 +92,20 @@ def test_the_pipeline_efficiency_counts_the_runs_trained_since_it_started(tiny_c
 def test_the_swimmers_pipeline_counts_its_runs_and_its_experts():
     configs = pipeline_configs("default", "swimmer")
     assert configs == grids.swimmer_configs("default", 5) and len(configs) == len(set(configs)) == 80
-    p = plan("default", {"imitation": 3_000.0, "expert": 2_500.0}, "swimmer")
+    p = plan("default", {"imitation": 3_000.0, "expert": 2_500.0, "coupling_s": 8.0}, "swimmer")
     assert p.runs == 80 and p.env_steps == sum(run_env_steps(c) for c in configs)
     assert p.expert_env_steps == 4 * 1_000_000  # one expert of every swimmer, 3 to 6 links
-    assert p.core_hours == pytest.approx((p.env_steps / 3_000 + p.expert_env_steps / 2_500) / 3600)
+    assert p.couplings == 2 * 5 * 1_000  # GWIL on two pairs, five seeds, a coupling per 1000-step TA episode
+    assert p.core_hours == pytest.approx((p.env_steps / 3_000 + p.expert_env_steps / 2_500 + p.couplings * 8) / 3600)
+
+
+def test_a_coupling_is_timed_on_episodes_of_the_familys_length(monkeypatch):
+    from xdimlib.imitation import gwil
+    from xdimlib.plan import coupling_seconds
+
+    shapes = []
+    real = gwil.gw_rewards
+    monkeypatch.setattr(gwil, "gw_rewards", lambda a, b: (shapes.append((a.shape, b.shape)), real(a, b))[1])
+    assert coupling_seconds("reacher", 3, 2) > 0
+    dim = get_family("reacher").make_layout
+    assert shapes == [((50, dim(2).dim), (50, dim(3).dim))]  # TA's 2-joint states against SE's 3-joint ones

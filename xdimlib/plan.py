@@ -2,10 +2,11 @@
 and, after a pipeline, how much of the machine it used (``run_all.sh`` prints it).
 
 The runs are the notebooks' own grids at their default parameters (deduplicated, as the cache shares them);
-the throughput is measured here and now: a short imitation run (SA + TA + discriminator) and a short expert
-training, each on one core, of the pipeline's task family. Training env steps only: a swimmer run's evaluations
-(100 held-out 1000-step episodes of TA and of SA, and twenty 5-episode curve points) step 300k more, against its 1M
-to 2M of training, without updates; its GWIL runs' Gromov-Wasserstein couplings are not counted either.
+the throughput is measured here and now: a short imitation run (SA + TA + discriminator), a short expert
+training and one Gromov-Wasserstein coupling of two episodes (GWIL couples each of TA's episodes with an expert's),
+each on one core, of the pipeline's task family. Training only: a swimmer run's evaluations (100 held-out 1000-step
+episodes of TA and of SA, and twenty 5-episode curve points) step 300k more, against its 1M to 2M of training,
+without updates.
 
 Pipeline efficiency = env steps moved / wall time / (cores × one core's raw ``mj_step`` rate), the raw rate
 measured as the pipeline starts: ``python -m xdimlib.plan --raw-rate`` before, ``--efficiency`` after.
@@ -20,7 +21,7 @@ from pathlib import Path
 
 from .core.budgets import get_budget, seeds_for
 from .core.progress import amount, duration
-from .imitation.ail import AILConfig, AILTrainer, run_env_steps
+from .imitation.ail import AILConfig, AILTrainer, run_couplings, run_env_steps
 from .pipeline import grids
 from .sim.families import get_family
 
@@ -49,8 +50,9 @@ def pipeline_configs(budget: str, pipeline: str = "tables") -> list[AILConfig]:
 
 
 def measure_rates(steps: int = 12_800, family: str = "reacher") -> dict[str, float]:
-    """Env steps per second of one core: an imitation run (both agents' steps) and an expert's PPO, of ``family``
-    (the reacher's 3 → 2 and 3-joint expert, the swimmer's 4 → 3 and 3-link expert)."""
+    """One core's rates for ``family`` (the reacher's 3 → 2 and 3-joint expert, the swimmer's 4 → 3 and 3-link
+    expert): env steps per second of an imitation run (both agents' steps) and of an expert's PPO, and the seconds
+    of one coupling (``coupling_s``)."""
     import torch
 
     from .bench import synthetic_sources
@@ -60,6 +62,7 @@ def measure_rates(steps: int = 12_800, family: str = "reacher") -> dict[str, flo
     torch.set_num_threads(1)
     config = (AILConfig(method="gail+shaping", steps=steps) if family == "reacher" else
               grids.swimmer_config("default", "gail+shaping", 0, *grids.SWIMMER_JOINTS[0], steps=steps))
+    coupling = coupling_seconds(family, config.expert_joints, config.agent_joints)
     trainer = AILTrainer(config, synthetic_sources(config.source_joints, family=family))
     start = time.perf_counter()
     while trainer.steps < steps:
@@ -71,7 +74,26 @@ def measure_rates(steps: int = 12_800, family: str = "reacher") -> dict[str, flo
     while ppo.steps < steps:
         rollout = ppo.collect()
         ppo.update(rollout, rollout.env_rewards)
-    return {"imitation": imitation, "expert": ppo.steps / (time.perf_counter() - start)}
+    return {"imitation": imitation, "expert": ppo.steps / (time.perf_counter() - start), "coupling_s": coupling}
+
+
+def coupling_seconds(family: str, source: int, target: int) -> float:
+    """Seconds of one GWIL reward computation (``gwil.gw_rewards``) between an episode of the ``target`` body and one
+    of the ``source`` body, each a random policy's, standardised as GWIL's inputs are."""
+    import numpy as np
+
+    from .imitation.gwil import gw_rewards
+
+    task, rng, episodes = get_family(family), np.random.default_rng(0), []
+    for size in (target, source):
+        env = task.make_batched(1, size)
+        env.reset(seed=0)
+        states = np.stack([env.step(rng.uniform(-1, 1, env.action_space.shape))[0][0]
+                           for _ in range(task.episode_steps)]).astype(np.float64)
+        episodes.append((states - states.mean(0)) / (states.std(0) + 1e-8))
+    start = time.perf_counter()
+    gw_rewards(*episodes)
+    return time.perf_counter() - start
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +103,10 @@ class Plan:
     runs: int
     env_steps: int
     expert_env_steps: int
+    couplings: int
+    """GWIL's Gromov-Wasserstein couplings (``ail.run_couplings``)."""
+    coupling_hours: float
+    """Their core-hours, part of ``core_hours``."""
     core_hours: float
 
     def wall_hours(self, cores: int) -> float:
@@ -96,20 +122,23 @@ def plan(budget: str, rates: dict[str, float], pipeline: str = "tables") -> Plan
     family = "swimmer" if pipeline == "swimmer" else "reacher"
     bodies = get_family(family).sizes if family == "swimmer" else EXPERT_JOINTS
     expert_steps = sum(get_budget(budget).expert_steps_for(family, j) for j in bodies)
-    seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"]
-    return Plan(budget, pipeline, len(configs), env_steps, expert_steps, seconds / 3600)
+    couplings = sum(run_couplings(c) for c in configs)
+    coupling_s = couplings * rates["coupling_s"]
+    seconds = env_steps / rates["imitation"] + expert_steps / rates["expert"] + coupling_s
+    return Plan(budget, pipeline, len(configs), env_steps, expert_steps, couplings, coupling_s / 3600, seconds / 3600)
 
 
 def print_plans(budgets: tuple[str, ...], cores: tuple[int, ...], rates: dict[str, float],
                 pipeline: str = "tables") -> None:
     print(f"measured on one core here: imitation {rates['imitation']:,.0f} env-steps/s (SA + TA + discriminator), "
-          f"expert PPO {rates['expert']:,.0f} env-steps/s")
+          f"expert PPO {rates['expert']:,.0f} env-steps/s, one GWIL coupling {rates['coupling_s']:.3g} s")
     for name in budgets:
         p = plan(name, rates, pipeline)
         walls = ", ".join(f"{n} cores {p.wall_hours(n):,.1f} h" for n in cores)
         what = {"tables": "", "confirm": "the confirmatory protocol, ", "swimmer": "the swimmers, "}[pipeline]
         print(f"{what}budget {name!r}: {p.runs} imitation runs, {p.env_steps:,} env steps (+ {p.expert_env_steps:,} for the "
-              f"experts), {p.core_hours:,.1f} core-hours; wall time {walls}")
+              f"experts) and {p.couplings:,} GWIL couplings ({p.coupling_hours:,.1f} core-hours), {p.core_hours:,.1f} "
+              f"core-hours in all; wall time {walls}")
 
 
 def raw_rate(steps: int = 20_000, repeats: int = 3) -> float:

@@ -188,6 +188,14 @@ def run_env_steps(config: AILConfig) -> int:
     return round(config.steps * (1 + source_agent_share(config)))
 
 
+def run_couplings(config: AILConfig) -> int:
+    """The episodes a run rewards one by one: TA's every episode where the head is not adversarial (GWIL's
+    Gromov-Wasserstein couplings, which ``xdim plan`` counts beside the env steps), else none."""
+    if config.components.head.adversarial:
+        return 0
+    return config.steps // get_family(config.family).episode_steps
+
+
 class Discriminator(nn.Module):
     """The method's feature extractor, head and aligner (Fig. 3), with one optimiser for what the
     discriminator's loss trains."""
