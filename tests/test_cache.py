@@ -61,7 +61,7 @@ def test_the_key_changes_with_every_setting_that_changes_a_result(monkeypatch):
     expert_dirs = {runs.expert_dir(c, "r") for c in variants(expert).values()}
     assert len(expert_dirs) == len(variants(expert)) and runs.expert_dir(expert, "r") not in expert_dirs
     expert_base = runs.expert_dir(expert, "r")
-    monkeypatch.setitem(runs.EVALUATION, "episodes", 50)
+    monkeypatch.setattr(runs, "EVAL_SEED", runs.EVAL_SEED + 1)  # other held-out episodes
     assert runs.imitation_dir(keyed, "default", "r") != base and runs.expert_dir(expert, "r") != expert_base
     monkeypatch.undo()
     monkeypatch.setattr(cache, "RESULTS_SCHEMA", cache.RESULTS_SCHEMA + 1)

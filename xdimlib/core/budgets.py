@@ -11,6 +11,10 @@ from pathlib import Path
 
 from . import options
 
+EVAL_EPISODES = 100
+"""Held-out evaluation episodes of a score (``learn.evaluate``; the paper averages 20: 20-episode means of one reacher
+policy differ from 100-episode ones by up to 4.5)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class Budget:
@@ -31,6 +35,13 @@ class Budget:
     """PPO expert steps of the swimmers, by number of links."""
     swimmer_steps: int = 0
     """Imitation env steps per agent between swimmers (every method)."""
+    swimmer_eval_episodes: int = EVAL_EPISODES
+    """Held-out evaluation episodes of a swimmer policy (1000 steps each; fewer in the quick smoke test, where they
+    would cost most of its time)."""
+
+    def eval_episodes_for(self, family: str) -> int:
+        """Held-out evaluation episodes of a policy of task family ``family`` (the reachers': ``EVAL_EPISODES``)."""
+        return self.swimmer_eval_episodes if family == "swimmer" else EVAL_EPISODES
 
     def expert_steps_for(self, family: str, size: int) -> int:
         """PPO expert steps of the body of ``size`` in task family ``family`` ('reacher', 'swimmer')."""
@@ -42,7 +53,7 @@ class Budget:
 
 BUDGETS = {
     "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1, 1,
-                    {n: 64_000 for n in range(3, 7)}, 8_192),
+                    {n: 64_000 for n in range(3, 7)}, 8_192, swimmer_eval_episodes=10),
     "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
                       1_000_000, 1_000_000, 3, 5, {n: 1_000_000 for n in range(3, 7)}, 1_000_000),
     "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
@@ -50,7 +61,8 @@ BUDGETS = {
 }
 """quick: a smoke test of the whole pipeline; default: where the learning curves have flattened on a
 2-core machine; paper: the paper's 7e7 (GAIL) and 1.2e8 (AIRL) env steps. The swimmers' experts train for
-1M steps at default (Stable-Baselines3's tuned budget on Swimmer-v5), and so do their imitators (TA's steps)."""
+1M steps at default (Stable-Baselines3's tuned budget on Swimmer-v5), and so do their imitators (TA's steps); the quick
+budget scores swimmers on 10 held-out episodes, not 100."""
 
 
 def budget(value: object, name: str = "budget") -> str:

@@ -29,7 +29,7 @@ from torch import nn
 from ..core import options
 from ..core.seeds import IMITATION_STREAMS, streams, torch_seeded
 from ..core.storage import save_checkpoint
-from ..learn.evaluate import SELECT_SEED, evaluate
+from ..learn.evaluate import EVAL_EPISODES, SELECT_SEED, evaluate
 from ..learn.ppo import PPO, PPOConfig, Rollout, policy_fn
 from ..sim.families import get_family
 from ..sim.shaping import SlotSpec, ValueSpec, check_value, resolve_slots
@@ -46,7 +46,7 @@ fingertip ends to the target, how far the swimmer's centre of mass travels forwa
 OTHER_DEMOS = ("paired", "own")
 """How other bodies' experts are demonstrated (``AILConfig.other_demos``)."""
 
-LATER_FIELDS = {"expert_seed": 0, "other_demos": "paired", "family": "reacher"}
+LATER_FIELDS = {"expert_seed": 0, "other_demos": "paired", "family": "reacher", "eval_episodes": EVAL_EPISODES}
 """AILConfig's fields added after runs were cached, with the defaults those runs had (``AILConfig.to_dict``)."""
 
 
@@ -95,6 +95,8 @@ class AILConfig:
     """Evaluations of TA over the run (the learning curves)."""
     curve_episodes: int = 20
     """Episodes of each curve point, on the selection targets."""
+    eval_episodes: int = EVAL_EPISODES
+    """Held-out episodes TA and SA are scored on at the end (the budget's, ``Budget.eval_episodes_for``)."""
     checkpoints: int = 5
     """Resumable checkpoints over the run (a resumed run loses at most 1/checkpoints of it)."""
     ppo: PPOConfig = PPOConfig()
@@ -137,7 +139,7 @@ class AILConfig:
         if self.other_demos != "paired" and len(self.source_joints) == 1:
             raise ValueError(f"other_demos={self.other_demos!r} means nothing for {self.method}: it reads no other "
                              "body's expert")
-        for name in ("curve_points", "curve_episodes", "checkpoints"):
+        for name in ("curve_points", "curve_episodes", "eval_episodes", "checkpoints"):
             options.positive_int(getattr(self, name), name)
         if self.attention and not method.extractor.shared:
             shared = ", ".join(n for n, e in EXTRACTORS.items() if e.shared)
@@ -417,8 +419,8 @@ class AILTrainer:
         """TA and SA scored on the held-out evaluation episodes (SA's NaN where no term trained it); the
         final state saved to ``final.pt``."""
         c = self.config
-        ta = evaluate(policy_fn(self.ta.agent), c.agent_joints, family=c.family).to_dict()
-        sa = evaluate(policy_fn(self.sa.agent), c.expert_joints, family=c.family).to_dict() if self.sa else (
+        ta = evaluate(policy_fn(self.ta.agent), c.agent_joints, c.eval_episodes, family=c.family).to_dict()
+        sa = evaluate(policy_fn(self.sa.agent), c.expert_joints, c.eval_episodes, family=c.family).to_dict() if self.sa else (
             dict.fromkeys(ta, float("nan")))
         save_checkpoint(directory / "final.pt", {"trainer": self.state_dict()})
         return {**{f"ta_{k}": v for k, v in ta.items()}, **{f"sa_{k}": v for k, v in sa.items()}}, ["final.pt"]

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..core.budgets import EVAL_EPISODES
 from ..sim import swimmer
 from ..sim.base import BatchedMujocoEnv
 from ..sim.envs import EPISODE_STEPS, SUCCESS_DISTANCE, BatchedReacherEnv, clip_actions
@@ -23,8 +24,6 @@ EVAL_SEED = 1_000_000
 """First env seed of the held-out evaluation episodes (100 by default)."""
 SELECT_SEED = 2_000_000
 """First env seed of the episodes experts use to pick their best checkpoint (a separate target set)."""
-EVAL_EPISODES = 100
-"""The paper averages 20 episodes; 20-episode means of one policy differ from 100-episode ones by up to 4.5."""
 
 Policy = Callable[[np.ndarray], np.ndarray]
 """Maps a batch of observations (K, D) to actions (K, A) (the reacher's D = 3N + 6, A = N)."""

@@ -32,7 +32,7 @@ from ..core.storage import (
 )
 from ..sim.envs import clip_actions
 from ..sim.families import get_family
-from .evaluate import SELECT_SEED, evaluate
+from .evaluate import EVAL_EPISODES, SELECT_SEED, evaluate
 from .ppo import PPO, Agent, PPOConfig, policy_fn
 from .runloop import Schedule, train
 
@@ -73,7 +73,7 @@ FAMILY_EXPERTS = {"reacher": {"ppo": EXPERT_PPO}, "swimmer": {"ppo": SWIMMER_PPO
 them): the swimmers' PPO, and 10 selection episodes (a 1000-step episode is 20 of the reacher's; a policy's
 swimmer returns vary little between episodes)."""
 
-LATER_FIELDS = {"family": "reacher"}
+LATER_FIELDS = {"family": "reacher", "eval_episodes": EVAL_EPISODES}
 """ExpertConfig's fields added after experts were cached, with the defaults those runs had (``to_dict``)."""
 
 LEARNERS = {"expert": EXPERT_PPO, "imitation": PPOConfig()}
@@ -98,6 +98,8 @@ class ExpertConfig:
     """Evaluate on the selection targets every this many steps and keep the best policy."""
     select_episodes: int = 50
     """Episodes of each selection evaluation (deterministic policy)."""
+    eval_episodes: int = EVAL_EPISODES
+    """Held-out episodes the best policy is scored on (the budget's, ``Budget.eval_episodes_for``)."""
     family: str = "reacher"
     """The task family (``sim.families.FAMILIES``); a family other than the reacher takes its PPO and selection
     episodes from ``FAMILY_EXPERTS`` (``runs.expert_config`` does)."""
@@ -114,6 +116,7 @@ class ExpertConfig:
         get_family(self.family).check_size(self.joints, "joints")
         options.steps(self.total_steps, "total_steps")
         options.seed(self.seed)
+        options.positive_int(self.eval_episodes, "eval_episodes")
         self.ppo.validate()
 
     def to_dict(self) -> dict:
@@ -169,7 +172,7 @@ class ExpertTrainer:
     def finish(self, directory: Path) -> tuple[dict, list[str]]:
         """The best policy scored on the held-out evaluation episodes."""
         c = self.config
-        score = evaluate(policy_fn(load_expert(directory)), c.joints, family=c.family)
+        score = evaluate(policy_fn(load_expert(directory)), c.joints, c.eval_episodes, family=c.family)
         family = {} if c.family == "reacher" else {"family": c.family}
         return ({"joints": c.joints, **family, "seed": c.seed, "best_step": self.best_step,
                  "select_return": self.best_return, **{f"eval_{k}": v for k, v in score.to_dict().items()}},

@@ -179,8 +179,8 @@ def swimmer_config(budget: str, method: str, seed: int, L: int, M: int, **fields
     1000-step episodes for a head that rewards episodes, GWIL) and the method's settings as the reachers have them."""
     ppo = SWIMMER_PPO if parse_method(method).head.adversarial else dataclasses.replace(SWIMMER_PPO, num_steps=1000)
     return AILConfig(**{"method": method, "seed": seed, "family": "swimmer", "expert_joints": L, "agent_joints": M,
-                        "steps": get_budget(budget).swimmer_steps, "ppo": ppo,
-                        "curve_episodes": SWIMMER_CURVE_EPISODES, **fields})
+                        "steps": get_budget(budget).swimmer_steps, "ppo": ppo, "curve_episodes": SWIMMER_CURVE_EPISODES,
+                        "eval_episodes": get_budget(budget).eval_episodes_for("swimmer"), **fields})
 
 
 def swimmer_configs(budget: str, seeds: int) -> list[AILConfig]:

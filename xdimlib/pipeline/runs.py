@@ -17,7 +17,7 @@ import pandas as pd
 from ..core.budgets import Budget, get_budget, results_dir
 from ..core.storage import CorruptFileError, load_checkpoint, read_json, read_metrics
 from ..imitation.ail import OUTCOMES, AILConfig, AILTrainer, Discriminator
-from ..learn.evaluate import EVAL_EPISODES, EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
+from ..learn.evaluate import EVAL_SEED, SELECT_SEED, baselines, imitation_ratio
 from ..learn.experts import (
     DEMO_EPISODES,
     DEMO_SEED,
@@ -35,7 +35,10 @@ from ..learn.runloop import Schedule, train
 from ..sim.families import get_family
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
-EVALUATION = {"episodes": EVAL_EPISODES, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
+def evaluation(episodes: int) -> dict:
+    """The evaluation a run's scores come from, as its spec records it: ``episodes`` held-out episodes from env seed
+    ``EVAL_SEED``, the selection episodes from ``SELECT_SEED``."""
+    return {"episodes": episodes, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
 """The evaluation settings every run's score depends on (part of every run's key)."""
 
 EXPERT_FIELDS: Fields = {"joints": int, "seed": int, "steps": int, "best_step": int, "select_return": NUMBER,
@@ -77,12 +80,14 @@ def expert_config(joints: int, seed: int = 0, budget: str | Budget = "default",
                   family: str = "reacher") -> ExpertConfig:
     """The budget's expert of the body of size ``joints`` (a reacher's joints, a swimmer's links) in ``family``."""
     joints = get_family(family).check_size(joints, "joints")  # also turns numpy integers into int
+    budget = get_budget(budget)
     return ExpertConfig(joints=joints, seed=int(seed), family=family, **FAMILY_EXPERTS[family],
-                        total_steps=get_budget(budget).expert_steps_for(family, joints))
+                        total_steps=budget.expert_steps_for(family, joints),
+                        eval_episodes=budget.eval_episodes_for(family))
 
 
 def expert_spec(config: ExpertConfig) -> dict:
-    return {"kind": "expert", "expert": config.to_dict(), "evaluation": EVALUATION}
+    return {"kind": "expert", "expert": config.to_dict(), "evaluation": evaluation(config.eval_episodes)}
 
 
 def expert_dir(config: ExpertConfig, results: str | Path | None = None) -> Path:
@@ -130,7 +135,7 @@ def reference_scores(joints: int, budget: str | Budget, results: str | Path | No
     the evaluation episodes, and each one's outcome (``ail.OUTCOMES``: the reacher's final distance, the swimmer's
     forward distance)."""
     _, final = get_expert(expert_config(joints, expert_seed, budget, family), results, progress=progress, wait=wait)
-    base, outcome = baselines(joints, family=family), OUTCOMES[family]
+    base, outcome = baselines(joints, get_budget(budget).eval_episodes_for(family), family=family), OUTCOMES[family]
     return {"expert": final["eval_ret"], "random": base["random"].ret, "zero": base["zero"].ret,
             f"expert_{outcome}": final[f"eval_{outcome}"], f"random_{outcome}": getattr(base["random"], outcome),
             f"zero_{outcome}": getattr(base["zero"], outcome)}
@@ -204,7 +209,7 @@ def imitation_spec(config: AILConfig, budget: str | Budget) -> dict:
     return {"kind": "imitation", "ail": config.to_dict(), **({"method_settings": settings} if settings else {}),
             "demos": _demos_spec(read[L]), **({"second_demos": _demos_spec(read[second])} if second else {}),
             **({"other_demos": {str(j): _demos_spec(read[j]) for j in others}} if others else {}),
-            "reference": expert_spec(reference_expert(config, budget)), "evaluation": EVALUATION}
+            "reference": expert_spec(reference_expert(config, budget)), "evaluation": evaluation(config.eval_episodes)}
 
 
 def imitation_dir(config: AILConfig, budget: str | Budget, results: str | Path | None = None) -> Path:

@@ -216,7 +216,7 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
     for j, expert in zip(joints, experts):
         _, final = get_expert(expert, results, progress=False)
         demos = read_json(demos_dir(expert, results) / "demos.json")
-        base = baselines(j, family=family)
+        base = baselines(j, budget.eval_episodes_for(family), family=family)
         rows.append({unit: j, "expert_return": final["eval_ret"], f"expert_{outcome}": final[f"eval_{outcome}"],
                      **({"expert_success": final["eval_success_rate"]} if "eval_success_rate" in final else {}),
                      "expert_ctrl": final["eval_ret_ctrl"],
