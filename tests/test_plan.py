@@ -3,7 +3,7 @@
 import pytest
 
 from xdimlib.core.budgets import get_budget
-from xdimlib.imitation.ail import run_env_steps, source_agent_share, trains_source_agent
+from xdimlib.imitation.ail import run_couplings, run_env_steps, source_agent_share, trains_source_agent
 from xdimlib.pipeline import grids
 from xdimlib.plan import EXPERT_JOINTS, pipeline_configs, plan
 from xdimlib.sim.families import get_family
@@ -23,7 +23,7 @@ def test_the_plan_counts_every_run_of_the_notebooks_once():
     assert source_agent_share(grids.imitation_config("default", "gail+common", negatives="ta")) == 0.0
     assert p.expert_env_steps == sum(get_budget("default").expert_steps[j] for j in EXPERT_JOINTS)
     gwil = [c for c in configs if c.method == "gwil+raw"]
-    assert gwil and p.couplings == sum(c.steps // 50 for c in gwil)  # one per TA episode of a GWIL run
+    assert gwil and p.couplings == sum(-(-c.steps // 3200) * 64 for c in gwil)  # a TA episode's each, whole rollouts
     assert p.coupling_hours == pytest.approx(p.couplings * 0.01 / 3600)
     assert p.core_hours == pytest.approx((p.env_steps / 10_000 + p.expert_env_steps / 5_000) / 3600 + p.coupling_hours)
     assert p.wall_hours(4) == pytest.approx(p.core_hours / 4)
@@ -96,6 +96,8 @@ def test_the_swimmers_pipeline_counts_its_runs_and_its_experts():
     assert p.runs == 80 and p.env_steps == sum(run_env_steps(c) for c in configs)
     assert p.expert_env_steps == 4 * 1_000_000  # one expert of every swimmer, 3 to 6 links
     assert p.couplings == 2 * 5 * 1_000  # GWIL on two pairs, five seeds, a coupling per 1000-step TA episode
+    quick = grids.swimmer_config("quick", "gwil+raw", 0, 4, 3)
+    assert run_couplings(quick) == 3 * 4  # 8,192 steps take three rollouts of four 1000-step episodes
     assert p.core_hours == pytest.approx((p.env_steps / 3_000 + p.expert_env_steps / 2_500 + p.couplings * 8) / 3600)
 
 

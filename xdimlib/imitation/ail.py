@@ -195,7 +195,8 @@ def run_couplings(config: AILConfig) -> int:
     Gromov-Wasserstein couplings, which ``xdim plan`` counts beside the env steps), else none."""
     if config.components.head.adversarial:
         return 0
-    return config.steps // get_family(config.family).episode_steps
+    rollouts = -(-config.steps // config.ppo.batch_size)  # whole rollouts of whole episodes, to ``steps`` or past it
+    return rollouts * config.ppo.num_envs
 
 
 class Discriminator(nn.Module):
