@@ -185,9 +185,9 @@ def _strip_throughput(metrics: str) -> list[list[str]]:
     return [[row[i] for i in keep] for row in rows]
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def reference(tiny_results, tmp_path_factory):
-    """The uninterrupted tiny gail+common run."""
+    """The uninterrupted tiny gail+common run (its final.json and metrics, read only), trained once for the module."""
     import shutil
     results = Path(shutil.copytree(tiny_results, tmp_path_factory.mktemp("ref") / "results"))
     assert cli.main(_imitate(results)) == 0
