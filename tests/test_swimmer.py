@@ -321,7 +321,8 @@ def test_swimmer_score_counts_the_centre_of_mass_forward_distance():
 @pytest.mark.slow
 def test_swimmer_expert_trains_demonstrates_and_resumes_as_a_reacher_does(tmp_path):
     ppo = dataclasses.replace(SWIMMER_PPO, num_envs=8, num_steps=50, minibatch_size=400, update_epochs=1)
-    config = ExpertConfig(joints=4, family="swimmer", total_steps=800, select_every=400, select_episodes=2, ppo=ppo)
+    config = ExpertConfig(joints=4, family="swimmer", total_steps=800, select_every=400, select_episodes=2,
+                          eval_episodes=2, ppo=ppo)
     final = train_expert(config, tmp_path / "expert", progress=False)
     assert set(expert_fields("swimmer")) <= set(final) and final["family"] == "swimmer"
     agent = load_expert(tmp_path / "expert")
@@ -384,7 +385,7 @@ def test_a_swimmer_imitation_run_is_scored_by_the_swimmers_outcome(rng, tmp_path
     """A run of the pipeline's kind end to end on synthetic demonstrations: TA's curve points and final score are
     the swimmer's (its return and the centre of mass's forward distance), and its checkpoint holds TA's policy."""
     config = AILConfig(method="gail+common", family="swimmer", expert_joints=5, agent_joints=3, negatives="ta",
-                       steps=1600, curve_points=2, curve_episodes=1, ppo=SMALL_PPO)
+                       steps=1600, curve_points=2, curve_episodes=1, eval_episodes=2, ppo=SMALL_PPO)
     trainer = AILTrainer(config, {5: swimmer_demos(rng, 5)})
     assert trainer.eval_columns == ("ta_eval_return", "ta_eval_forward_distance")
     row = trainer.iterate()
@@ -459,7 +460,8 @@ def test_xdim_evaluate_reads_a_swimmer_expert(tmp_path, capsys):
     from xdimlib.pipeline.runs import get_expert
 
     ppo = dataclasses.replace(SWIMMER_PPO, num_envs=4, num_steps=100, minibatch_size=400, update_epochs=1)
-    config = ExpertConfig(joints=4, family="swimmer", total_steps=400, select_every=400, select_episodes=1, ppo=ppo)
+    config = ExpertConfig(joints=4, family="swimmer", total_steps=400, select_every=400, select_episodes=1,
+                          eval_episodes=2, ppo=ppo)
     folder, _ = get_expert(config, tmp_path, progress=False)
     assert cli.main(["evaluate", str(folder), "--episodes", "2"]) == 0
     assert "expert, 4 links, 2 held-out episodes: return" in capsys.readouterr().out
