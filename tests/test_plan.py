@@ -97,7 +97,7 @@ def test_the_swimmers_pipeline_counts_its_runs_and_its_experts():
     assert p.expert_env_steps == 4 * 1_000_000  # one expert of every swimmer, 3 to 6 links
     assert p.couplings == 2 * 5 * 1_000  # GWIL on two pairs, five seeds, a coupling per 1000-step TA episode
     quick = grids.swimmer_config("quick", "gwil+raw", 0, 4, 3)
-    assert run_couplings(quick) == 3 * 4  # 8,192 steps take three rollouts of four 1000-step episodes
+    assert run_couplings(quick) == 4  # 4,000 steps: one rollout of four 1000-step episodes
     assert p.core_hours == pytest.approx((p.env_steps / 3_000 + p.expert_env_steps / 2_500 + p.couplings * 8) / 3600)
 
 

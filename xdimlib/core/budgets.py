@@ -53,7 +53,7 @@ class Budget:
 
 BUDGETS = {
     "quick": Budget("quick", {n: 300_000 for n in range(2, 7)}, 19_200, 19_200, 1, 1,
-                    {n: 64_000 for n in range(3, 7)}, 8_192, swimmer_eval_episodes=10),
+                    {n: 32_768 for n in range(3, 7)}, 4_000, swimmer_eval_episodes=10),
     "default": Budget("default", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
                       1_000_000, 1_000_000, 3, 5, {n: 1_000_000 for n in range(3, 7)}, 1_000_000),
     "paper": Budget("paper", {2: 1_500_000, 3: 1_500_000, 4: 3_000_000, 5: 3_000_000, 6: 3_000_000},
