@@ -79,7 +79,8 @@ def measure_rates(steps: int = 12_800, family: str = "reacher") -> dict[str, flo
 
 def coupling_seconds(family: str, source: int, target: int) -> float:
     """Seconds of one GWIL reward computation (``gwil.gw_rewards``) between an episode of the ``target`` body and one
-    of the ``source`` body, each a random policy's, standardised as GWIL's inputs are."""
+    of the ``source`` body, each a random policy's, standardised. The solver's iterations depend on the episodes: the
+    quick swimmers' GWIL runs coupled TA's episodes with the expert's in 1.4–1.8 times the time measured here."""
     import numpy as np
 
     from .imitation.gwil import gw_rewards

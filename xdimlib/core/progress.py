@@ -76,7 +76,8 @@ class Progress:
 
     def left_s(self) -> float | None:
         """Seconds left by the rate measured here (finished and running items); before anything has moved, what the
-        prior rate gives the whole work less the time gone by. None while neither is known, or once the prior's estimate has run out."""
+        prior rate gives the whole work less the time gone by. None while neither is known, or once the prior's
+        estimate has run out."""
         elapsed = time.monotonic() - self.start
         moved = self.steps - self.first_steps + self.flight_moved
         work = max(self.total_steps - self.steps - self.flight_done, 0.0)

@@ -421,8 +421,8 @@ class AILTrainer:
         final state saved to ``final.pt``."""
         c = self.config
         ta = evaluate(policy_fn(self.ta.agent), c.agent_joints, c.eval_episodes, family=c.family).to_dict()
-        sa = evaluate(policy_fn(self.sa.agent), c.expert_joints, c.eval_episodes, family=c.family).to_dict() if self.sa else (
-            dict.fromkeys(ta, float("nan")))
+        sa = (evaluate(policy_fn(self.sa.agent), c.expert_joints, c.eval_episodes, family=c.family).to_dict()
+              if self.sa else dict.fromkeys(ta, float("nan")))
         save_checkpoint(directory / "final.pt", {"trainer": self.state_dict()})
         return {**{f"ta_{k}": v for k, v in ta.items()}, **{f"sa_{k}": v for k, v in sa.items()}}, ["final.pt"]
 

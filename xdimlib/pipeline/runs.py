@@ -35,11 +35,12 @@ from ..learn.runloop import Schedule, train
 from ..sim.families import get_family
 from .cache import NUMBER, Fields, cached_run, check_final, move_aside, run_dir, run_lock, verified
 
+
 def evaluation(episodes: int) -> dict:
-    """The evaluation a run's scores come from, as its spec records it: ``episodes`` held-out episodes from env seed
-    ``EVAL_SEED``, the selection episodes from ``SELECT_SEED``."""
+    """The evaluation settings a run's scores depend on, as its spec records them (part of every run's key):
+    ``episodes`` held-out episodes from env seed ``EVAL_SEED``, the selection episodes from ``SELECT_SEED``."""
     return {"episodes": episodes, "seed": EVAL_SEED, "select_seed": SELECT_SEED}
-"""The evaluation settings every run's score depends on (part of every run's key)."""
+
 
 EXPERT_FIELDS: Fields = {"joints": int, "seed": int, "steps": int, "best_step": int, "select_return": NUMBER,
                          "wall_time_s": NUMBER, "eval_ret": NUMBER, "eval_final_distance": NUMBER,

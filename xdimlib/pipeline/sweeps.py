@@ -140,8 +140,8 @@ def execute(phases: list[list[Task]], jobs: int, executor: Executor | None, desc
             prior: float | None = None) -> None:
     """Run tasks phase by phase on ``executor`` (default: a spawn process pool), with one progress line: runs and
     env steps done, time taken and left, by the finished runs and how far the running ones have come (``prior``:
-    the env steps per second of the whole pool before any run has moved). Nothing starts when there is nothing to do, so a finished sweep costs no worker
-    start-up."""
+    the env steps per second of the whole pool before any run has moved). Nothing starts when there is nothing to
+    do, so a finished sweep costs no worker start-up."""
     total = sum(map(len, phases))
     if total == 0:
         return
