@@ -15,11 +15,12 @@ recover the expert's behaviour only up to one.
 from __future__ import annotations
 
 import numpy as np
-import ot
 
 
 def gw_rewards(agent: np.ndarray, expert: np.ndarray) -> np.ndarray:
     """The (n,) pseudo-rewards of an agent episode's states (n, d_A) against an expert episode's (m, d_E)."""
+    import ot  # POT (with scipy.stats) takes about a second to import: only GWIL's runs pay it
+
     c_agent = ot.dist(agent, agent, metric="euclidean")
     c_expert = ot.dist(expert, expert, metric="euclidean")
     p, q = ot.unif(len(agent)), ot.unif(len(expert))
