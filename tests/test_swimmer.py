@@ -335,6 +335,8 @@ def test_swimmer_expert_trains_demonstrates_and_resumes_as_a_reacher_does(tmp_pa
     # the budget's swimmer expert has its own folder name and PPO; a reacher's config has no family key
     swimmer = expert_config(3, 0, "quick", "swimmer")
     assert swimmer.ppo.gamma == 0.9999 and expert_dir(swimmer, tmp_path).name.startswith("expert-swimmer-l3-s0-")
+    assert final["eval_episodes"] == 2 and swimmer.eval_episodes == 10  # the quick budget's held-out swimmer episodes
+    assert expert_config(3, 0, "default", "swimmer").eval_episodes == expert_config(3, 0, "quick").eval_episodes == 100
     assert "family" not in expert_config(3, 0, "quick").to_dict()
     with pytest.raises(ValueError, match="joints must be an integer in 3..6, got 2"):
         expert_config(2, 0, "quick", "swimmer")
@@ -393,6 +395,7 @@ def test_a_swimmer_imitation_run_is_scored_by_the_swimmers_outcome(rng, tmp_path
     assert set(trainer.evaluate()) == set(trainer.eval_columns)
     final, artefacts = trainer.finish(tmp_path)
     assert {"ta_ret", "ta_forward_distance", "ta_ret_forward", "sa_ret"} <= set(final) and np.isnan(final["sa_ret"])
+    assert final["ta_episodes"] == 2  # the config's held-out episodes
     assert artefacts == ["final.pt"] and (tmp_path / "final.pt").exists()
 
 
