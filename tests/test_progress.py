@@ -102,6 +102,16 @@ def test_a_sweep_counts_how_far_its_running_runs_have_come(tmp_path, monkeypatch
     assert advanced == [(1000, 200.0)]
 
 
+def test_the_prior_rate_is_the_sweeps_own_familys(monkeypatch):
+    """A swimmer step costs several reacher steps: a sweep's prior comes from the finished runs of its own family."""
+    from xdimlib.pipeline import sweeps
+
+    records = [(None, 10_000, {"wall_time_s": 1.0}), (None, 12_000, {"wall_time_s": 1.0}),
+               (None, 2_000, {"wall_time_s": 1.0, "family": "swimmer"}), (None, 500, {"wall_time_s": 0.0})]
+    monkeypatch.setattr(sweeps, "finished_records", lambda results: iter(records))
+    assert sweeps.cached_rate("r") == 11_000 and sweeps.cached_rate("r", "swimmer") == 2_000
+
+
 def test_the_interval_is_checked_as_its_flag_would_be(monkeypatch):
     monkeypatch.setenv(progress.INTERVAL_VARIABLE, "soon")
     with pytest.raises(OptionError, match="\\$XDIM_PROGRESS_INTERVAL must be a whole number"):

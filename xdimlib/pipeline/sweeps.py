@@ -128,11 +128,12 @@ def expert_task(config: ExpertConfig, results: str, demo_seeds: tuple[int, ...] 
                 0 if (folder / "final.json").exists() else config.total_steps, folder, config.total_steps)
 
 
-def cached_rate(results: str | Path | None) -> float | None:
-    """Env steps per second of one worker on this machine: the median over the finished runs in a results folder
-    (their final.json's env steps over wall time); None where there are none."""
+def cached_rate(results: str | Path | None, family: str = "reacher") -> float | None:
+    """Env steps per second of one worker on this machine: the median over the finished runs of ``family`` in a
+    results folder (their final.json's env steps over wall time); None where there are none."""
     rates = [steps / record["wall_time_s"] for _, steps, record in finished_records(results)
-             if isinstance(record.get("wall_time_s"), (int, float)) and record["wall_time_s"] > 0]
+             if record.get("family", "reacher") == family
+             and isinstance(record.get("wall_time_s"), (int, float)) and record["wall_time_s"] > 0]
     return statistics.median(rates) if rates else None
 
 
@@ -170,9 +171,9 @@ def execute(phases: list[list[Task]], jobs: int, executor: Executor | None, desc
             pool.shutdown(cancel_futures=True)
 
 
-def _prior(results: str | Path, jobs: int) -> float | None:
-    """The pool's env steps per second by the cached runs: one worker's rate times the workers."""
-    rate = cached_rate(results)
+def _prior(results: str | Path, jobs: int, family: str) -> float | None:
+    """The pool's env steps per second by the cached runs of ``family``: one worker's rate times the workers."""
+    rate = cached_rate(results, family)
     return None if rate is None else rate * jobs
 
 
@@ -197,7 +198,9 @@ def run_sweep(configs: list[AILConfig], budget: str | Budget, results: str | Pat
               [Task(_imitation_job, (c, budget, results), run_env_steps(c), imitation_dir(c, budget, results), c.steps)
                for c in todo]]
     with scheduler_executor(scheduler if executor is None and any(phases) else None, jobs) as cluster:
-        execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", _prior(results, jobs))
+        families = {c.family for c in configs}
+        prior = _prior(results, jobs, families.pop()) if len(families) == 1 else None
+        execute(phases, jobs, executor or cluster, f"sweep ({budget.name})", prior)
     return [finished_imitation(c, budget, results) for c in configs]  # type: ignore[misc]
 
 
@@ -211,7 +214,7 @@ def experts_table(budget: str | Budget, joints: tuple[int, ...] = (2, 3, 4, 5, 6
     outcome, unit = OUTCOMES[family], get_family(family).unit
     phase = [expert_task(e, results) for e in experts if not demos_ready(e, results)]
     with scheduler_executor(scheduler if executor is None and phase else None, jobs) as cluster:
-        execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs))
+        execute([phase], jobs, executor or cluster, f"experts ({budget.name})", _prior(results, jobs, family))
     rows = []
     for j, expert in zip(joints, experts):
         _, final = get_expert(expert, results, progress=False)
