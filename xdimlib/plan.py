@@ -81,16 +81,15 @@ def coupling_seconds(family: str, source: int, target: int) -> float:
     """Seconds of one GWIL reward computation (``gwil.gw_rewards``) between an episode of the ``target`` body and one
     of the ``source`` body, each a random policy's, standardised. The solver's iterations depend on the episodes: the
     quick swimmers' GWIL runs coupled TA's episodes with the expert's in 1.4–1.8 times the time measured here."""
-    import numpy as np
+    import ot  # noqa: F401  (gw_rewards imports POT on its first call: loaded here, before the clock starts)
 
     from .imitation.gwil import gw_rewards
+    from .learn.evaluate import random_policy, run_episodes
 
-    task, rng, episodes = get_family(family), np.random.default_rng(0), []
+    task, episodes = get_family(family), []
     for size in (target, source):
-        env = task.make_batched(1, size)
-        env.reset(seed=0)
-        states = np.stack([env.step(rng.uniform(-1, 1, env.action_space.shape))[0][0]
-                           for _ in range(task.episode_steps)]).astype(np.float64)
+        envs, actions = task.make_batched(1, size), task.make_layout(size).num_joints
+        states = run_episodes(random_policy(actions), envs, task.episode_steps, 0, ()).states[:, 0]
         episodes.append((states - states.mean(0)) / (states.std(0) + 1e-8))
     start = time.perf_counter()
     gw_rewards(*episodes)

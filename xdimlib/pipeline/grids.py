@@ -178,9 +178,10 @@ def swimmer_config(budget: str, method: str, seed: int, L: int, M: int, **fields
     """One run between swimmers: the budget's steps, the swimmers' learner (``experts.SWIMMER_PPO``, with whole
     1000-step episodes for a head that rewards episodes, GWIL) and the method's settings as the reachers have them."""
     ppo = SWIMMER_PPO if parse_method(method).head.adversarial else dataclasses.replace(SWIMMER_PPO, num_steps=1000)
+    b = get_budget(budget)
     return AILConfig(**{"method": method, "seed": seed, "family": "swimmer", "expert_joints": L, "agent_joints": M,
-                        "steps": get_budget(budget).swimmer_steps, "ppo": ppo, "curve_episodes": SWIMMER_CURVE_EPISODES,
-                        "eval_episodes": get_budget(budget).eval_episodes_for("swimmer"), **fields})
+                        "steps": b.swimmer_steps, "ppo": ppo, "curve_episodes": SWIMMER_CURVE_EPISODES,
+                        "eval_episodes": b.eval_episodes_for("swimmer"), **fields})
 
 
 def swimmer_configs(budget: str, seeds: int) -> list[AILConfig]:
